@@ -1,0 +1,26 @@
+# The one program `cor`. Each subcommand lives in cmd_<name>.cpp and defines
+# `void register_<name>(CLI::App& app)`; the registry below is generated from the file names, so adding a
+# subcommand is adding one file.
+file(GLOB command_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cmd_*.cpp)
+list(SORT command_sources)
+set(COR_COMMAND_DECLARATIONS "")
+set(COR_COMMAND_CALLS "")
+foreach(source ${command_sources})
+  get_filename_component(stem ${source} NAME_WE)
+  string(REPLACE "cmd_" "" command ${stem})
+  string(APPEND COR_COMMAND_DECLARATIONS "void register_${command}(CLI::App& app);\n")
+  string(APPEND COR_COMMAND_CALLS "  register_${command}(app);\n")
+endforeach()
+configure_file(commands.inc.in ${CMAKE_CURRENT_BINARY_DIR}/commands.inc @ONLY)
+
+add_executable(cor main.cpp ${command_sources})
+target_include_directories(cor PRIVATE ${CMAKE_CURRENT_BINARY_DIR} ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cor PRIVATE cor_common Threads::Threads)
+if(TARGET CLI11::CLI11)
+  target_link_libraries(cor PRIVATE CLI11::CLI11)
+endif()
+foreach(module tracker fitting dem)
+  if(TARGET ${module})
+    target_link_libraries(cor PRIVATE ${module})
+  endif()
+endforeach()

@@ -1,0 +1,60 @@
+// The shared plumbing: CSV round trip, natural ordering of frame names, atomic writes.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "cor/common/csv.hpp"
+#include "cor/common/error.hpp"
+#include "cor/common/files.hpp"
+#include "cor/common/strings.hpp"
+
+namespace fs = std::filesystem;
+
+TEST(Csv, RoundTripsQuotedFieldsAndComments) {
+  cor::CsvWriter w({"name", "value"}, {"made by a test"});
+  w.add_row({"a,b", "1.5"}).add_row({"say \"hi\"", "-2e-3"});
+  auto t = cor::parse_csv(w.str(), "mem");
+  ASSERT_EQ(t.size(), 2u);
+  EXPECT_EQ(t.field(0, 0), "a,b");
+  EXPECT_EQ(t.field(1, 0), "say \"hi\"");
+  EXPECT_DOUBLE_EQ(t.number(1, t.column("value")), -2e-3);
+}
+
+TEST(Csv, ErrorsNameFileLineAndColumn) {
+  auto t = cor::parse_csv("a,b\n1,x\n", "data.csv");
+  try {
+    t.number(0, 1);
+    FAIL();
+  } catch (const cor::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("data.csv:2"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("'b'"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(cor::parse_csv("a,b\n1\n", "x.csv"), cor::Error);
+  EXPECT_THROW(t.column("missing"), cor::Error);
+}
+
+TEST(Strings, NaturalOrderAndFrameNumbers) {
+  EXPECT_TRUE(cor::natural_less("frame2.png", "frame10.png"));
+  EXPECT_FALSE(cor::natural_less("frame10.png", "frame2.png"));
+  EXPECT_TRUE(cor::natural_less("img_0009.tif", "img_10.tif"));
+  EXPECT_EQ(cor::last_number_in("run3_frame_000123.bmp"), 123);
+  EXPECT_EQ(cor::last_number_in("noframe.bmp"), -1);
+}
+
+TEST(Strings, FormatDoubleRoundTrips) {
+  for (double v : {0.1, 1.0 / 3.0, 6.02214076e23, -4.5e-7}) EXPECT_EQ(std::stod(cor::format_double(v)), v);
+  EXPECT_THROW(cor::parse_double("1.5abc", "x"), cor::Error);
+}
+
+TEST(Files, AtomicWriteLeavesNoTemporaryOnFailure) {
+  fs::path dir = fs::temp_directory_path() / "cor_test_atomic";
+  fs::remove_all(dir);
+  cor::write_file_atomic(dir / "a.txt", "hello");
+  EXPECT_EQ(cor::read_text_file(dir / "a.txt"), "hello");
+  EXPECT_THROW(cor::write_atomic_with(dir / "b.txt", [](const fs::path&) { throw cor::Error("boom"); }), cor::Error);
+  EXPECT_FALSE(fs::exists(dir / "b.txt"));
+  size_t files = 0;
+  for (auto& e : fs::directory_iterator(dir)) files += e.is_regular_file();
+  EXPECT_EQ(files, 1u);
+  fs::remove_all(dir);
+}
