@@ -1,0 +1,13 @@
+# dem: soft-sphere DEM with per-contact (dynamic) restitution from the fitting library's law.
+find_package(OpenMP REQUIRED COMPONENTS CXX)
+find_package(HDF5 REQUIRED COMPONENTS C)
+add_library(dem
+  src/contact.cpp
+  src/freefall.cpp
+  src/restitution.cpp
+  src/restitution_law.cpp
+  src/neighbor.cpp
+  src/simulation.cpp)
+target_include_directories(dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(dem PRIVATE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(dem PUBLIC cor_common fitting PRIVATE OpenMP::OpenMP_CXX ${HDF5_C_LIBRARIES})

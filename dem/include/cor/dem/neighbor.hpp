@@ -1,0 +1,47 @@
+#pragma once
+// Verlet neighbour list with a skin, built from a linked-cell grid. Pairs (i < j) closer than
+// r_i + r_j + skin are listed once, grouped by i; each pair carries its contact history, which a rebuild
+// hands over to the same pair in the new list (so tangential springs and the e fixed at first overlap
+// survive rebuilds). The build runs on all threads: each builds the rows of its own range of particles.
+#include <cstddef>
+#include <vector>
+
+#include "cor/dem/contact.hpp"
+#include "cor/dem/vec3.hpp"
+
+namespace cor::dem {
+
+class NeighborList {
+ public:
+  // new_to_old (optional): for each particle its index in the previous build, when particles were
+  // removed since; the surviving pairs keep their history.
+  void build(const std::vector<Vec3>& positions, const std::vector<double>& radii, double skin_m, int threads,
+             const std::vector<int>* new_to_old = nullptr);
+
+  size_t size() const { return first_.size(); }
+  int first(size_t pair) const { return first_[pair]; }
+  int second(size_t pair) const { return second_[pair]; }
+  ContactHistory& history(size_t pair) { return history_[pair]; }
+  const ContactHistory& history(size_t pair) const { return history_[pair]; }
+  // Raw arrays for the force loop.
+  const int* first_data() const { return first_.data(); }
+  const int* second_data() const { return second_.data(); }
+  ContactHistory* history_data() { return history_.data(); }
+  long builds() const { return builds_; }
+
+ private:
+  struct Grid;
+  void bin(const std::vector<Vec3>& positions, double cell_size, Grid& grid) const;
+  const ContactHistory* previous_history(int old_i, int old_j) const;
+
+  std::vector<int> first_, second_;
+  std::vector<ContactHistory> history_;
+  std::vector<size_t> row_start_;  // pairs of particle i: [row_start_[i], row_start_[i+1])
+  // The previous build, kept only while the new one takes over its history.
+  std::vector<int> old_second_;
+  std::vector<ContactHistory> old_history_;
+  std::vector<size_t> old_row_start_;
+  long builds_ = 0;
+};
+
+}  // namespace cor::dem

@@ -1,0 +1,140 @@
+#pragma once
+// The soft-sphere DEM engine: spheres, plane walls, the linear spring-dashpot contact with per-contact
+// restitution, gravity, velocity Verlet, a Verlet list rebuilt on demand and a force loop shared by all
+// threads without races (each thread accumulates its pairs into its own force buffer; the buffers are
+// summed per particle afterwards).
+#include <cstddef>
+#include <exception>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cor/dem/contact.hpp"
+#include "cor/dem/neighbor.hpp"
+#include "cor/dem/restitution.hpp"
+#include "cor/dem/vec3.hpp"
+
+namespace cor::dem {
+
+struct Particle {
+  Vec3 position, velocity, angular_velocity;
+  double radius_m = 0;
+  double density_kg_m3 = 0;
+  int material = 0;          // index into SimulationSetup::material_names
+  double temperature_K = 0;  // 0 = room temperature
+};
+
+// An infinite plane; particles live on the side the normal points to.
+struct PlaneWall {
+  std::string name;
+  Vec3 point;
+  Vec3 normal;  // normalised by the engine
+  int material = 0;
+};
+
+// The six (or, open at the top, five) inner faces of an axis-aligned box.
+std::vector<PlaneWall> box_walls(const Vec3& lo, const Vec3& hi, int material, bool open_top);
+
+struct Domain {
+  Vec3 lo{-1e300, -1e300, -1e300}, hi{1e300, 1e300, 1e300};
+};
+
+enum class LeavePolicy { error, remove };
+
+struct SimulationSetup {
+  std::vector<Particle> particles;
+  std::vector<PlaneWall> walls;
+  std::vector<std::string> material_names{"default"};
+  ContactParameters contact;
+  std::shared_ptr<const RestitutionModel> restitution;
+  Vec3 gravity{0, 0, -9.81};
+  std::optional<double> dt_s;          // none: contact time / steps_per_contact
+  double steps_per_contact = 50;
+  double min_steps_per_contact = 10;   // a given dt must resolve the shortest contact in this many steps
+  std::optional<double> skin_m;        // none: 0.2 * smallest diameter
+  Domain domain;                       // a particle outside it has left the domain
+  LeavePolicy leave = LeavePolicy::error;
+  double overlap_tolerance = 0.01;     // allowed initial overlap, fraction of the smaller radius
+  int threads = 0;                     // 0: all the machine offers (OpenMP's default) for large systems
+  bool damping_at_half_step = false;   // true: damp with the half-step velocity, as LAMMPS/LIGGGHTS do
+};
+
+struct Energies {
+  double translational_J = 0, rotational_J = 0, gravitational_J = 0, elastic_J = 0;
+  double total() const { return translational_J + rotational_J + gravitational_J + elastic_J; }
+};
+
+class Simulation {
+ public:
+  // Validates everything (throws cor::Error naming the problem): parameters, time step, overlaps.
+  explicit Simulation(SimulationSetup setup);
+
+  void step();
+  void run(long steps);
+
+  double dt() const { return dt_; }
+  double time() const { return static_cast<double>(steps_) * dt_; }
+  long steps() const { return steps_; }
+  size_t size() const { return x_.size(); }
+  int threads() const { return threads_; }
+  // Undamped duration of the shortest possible contact (two lightest particles, or lightest on a wall).
+  double shortest_contact_time() const { return shortest_contact_time_; }
+
+  const std::vector<Vec3>& positions() const { return x_; }
+  const std::vector<Vec3>& velocities() const { return v_; }
+  const std::vector<Vec3>& angular_velocities() const { return w_; }
+  const std::vector<double>& radii() const { return radius_; }
+  double mass(size_t i) const { return mass_[i]; }
+  const std::vector<int>& materials() const { return material_; }
+  const std::vector<std::string>& material_names() const { return setup_.material_names; }
+  const std::vector<PlaneWall>& walls() const { return walls_; }
+  const RestitutionModel& restitution() const { return *setup_.restitution; }
+  const ContactParameters& contact_parameters() const { return setup_.contact; }
+
+  Energies energies() const;
+  size_t particle_contacts() const;
+  size_t wall_contacts() const;
+  const ContactHistory& wall_history(size_t wall, size_t particle) const {
+    return wall_history_[wall * x_.size() + particle];
+  }
+  long removed_particles() const { return removed_; }
+  long neighbor_builds() const { return neighbors_.builds(); }
+
+ private:
+  void initialise_particles();
+  void check_initial_overlaps() const;
+  void choose_time_step();
+  void first_half_kick_and_drift();
+  bool list_needs_rebuild() const;
+  void rebuild_list(const std::vector<int>* new_to_old = nullptr);
+  void compute_forces_and_finish_kick(bool kick);
+  void apply_wall_forces(size_t i, Vec3& force, Vec3& torque);
+  void apply_pair_forces(int thread, Vec3* force, Vec3* torque);
+  void start_contact(ContactHistory& h, const ImpactInfo& impact, int thread);
+  void check_state();
+  void remove_particles(const std::vector<char>& leaving);
+  void rethrow_thread_errors();
+
+  SimulationSetup setup_;
+  std::vector<PlaneWall> walls_;
+  std::vector<Vec3> x_, v_, w_, f_, torque_, x_at_build_;
+  // Velocities predicted at the full step (v(n+1/2) + dt/2 F(n)/m) for the damping forces, which then see
+  // the velocity at the time of the positions (the modified velocity Verlet of Groot & Warren, lambda =
+  // 1/2): a binary collision returns e to O(dt^2) instead of O(dt). LAMMPS/LIGGGHTS damp with the half-step
+  // velocity; damping_at_half_step reproduces them.
+  std::vector<Vec3> v_predicted_, w_predicted_;
+  const Vec3* damping_v_ = nullptr;
+  const Vec3* damping_w_ = nullptr;
+  std::vector<double> radius_, mass_, inv_mass_, inv_inertia_, temperature_;
+  std::vector<int> material_, id_;
+  std::vector<ContactHistory> wall_history_;  // [wall * N + particle]
+  std::vector<std::vector<Vec3>> thread_force_, thread_torque_;
+  std::vector<std::exception_ptr> thread_error_;
+  NeighborList neighbors_;
+  double dt_ = 0, skin_ = 0, shortest_contact_time_ = 0;
+  long steps_ = 0, removed_ = 0;
+  int threads_ = 1;
+};
+
+}  // namespace cor::dem

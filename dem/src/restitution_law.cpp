@@ -1,0 +1,104 @@
+#include "restitution_law.hpp"
+
+#include <algorithm>
+
+#include "cor/common/error.hpp"
+#include "cor/common/strings.hpp"
+#include "cor/fitting/law.hpp"
+#include "cor/fitting/materials.hpp"
+
+namespace cor::dem {
+
+namespace {
+
+fitting::MaterialDatabase material_database(const RestitutionSpec& spec) {
+  fitting::MaterialDatabase db = fitting::MaterialDatabase::bundled();
+  if (spec.materials_file) db.merge(fitting::MaterialDatabase::load(*spec.materials_file));
+  return db;
+}
+
+// Per-pair constants looked up once, so that a new contact costs one law evaluation and no map lookups.
+struct PairTable {
+  size_t n = 0;
+  std::vector<double> E_star_GPa;
+  std::vector<std::string> temperature_material;
+  std::vector<double> yield_Pa;  // the softer (lower-yield) material's yield strength
+  size_t at(int a, int b) const { return static_cast<size_t>(a) * n + static_cast<size_t>(b); }
+};
+
+PairTable pair_table(const std::vector<std::string>& names, const fitting::MaterialDatabase& db,
+                     const fitting::CoefficientTable* table) {
+  std::vector<fitting::Material> materials;
+  for (const std::string& name : names) materials.push_back(db.get(name));  // throws for an unknown name
+  PairTable pairs;
+  pairs.n = materials.size();
+  for (const auto& a : materials)
+    for (const auto& b : materials) {
+      pairs.E_star_GPa.push_back(fitting::effective_modulus_GPa(a, b));
+      pairs.temperature_material.push_back(table ? table->temperature_material_for(a.name, b.name) : "");
+      pairs.yield_Pa.push_back(1e6 * std::min(a.yield_strength_MPa, b.yield_strength_MPa));
+    }
+  return pairs;
+}
+
+// The contact's temperature: a wall takes the particle's; two particles the mean of theirs. 0 K stands
+// for "room temperature" (the law's e0 without the factor).
+std::optional<double> contact_temperature(const ImpactInfo& impact) {
+  const double T = impact.partner_is_wall ? impact.temperature_a_K
+                                          : 0.5 * (impact.temperature_a_K + impact.temperature_b_K);
+  if (T <= 0) return std::nullopt;
+  return T;
+}
+
+class TableRestitution final : public RestitutionModel {
+ public:
+  TableRestitution(fitting::CoefficientTable table, std::string source, const std::vector<std::string>& names,
+                   const fitting::MaterialDatabase& db)
+      : law_(std::move(table)), source_(std::move(source)), pairs_(pair_table(names, db, &law_.table())) {}
+
+  double coefficient(const ImpactInfo& impact) const override {
+    const size_t k = pairs_.at(impact.material_a, impact.material_b);
+    return law_.e(impact.normal_speed_mps, pairs_.E_star_GPa[k], contact_temperature(impact),
+                  pairs_.temperature_material[k]);
+  }
+  std::string description() const override { return "table " + source_; }
+
+ private:
+  fitting::RestitutionLaw law_;
+  std::string source_;
+  PairTable pairs_;
+};
+
+class ThorntonRestitution final : public RestitutionModel {
+ public:
+  ThorntonRestitution(const std::vector<std::string>& names, const fitting::MaterialDatabase& db)
+      : pairs_(pair_table(names, db, nullptr)) {}
+
+  double coefficient(const ImpactInfo& impact) const override {
+    const size_t k = pairs_.at(impact.material_a, impact.material_b);
+    const double v_yield = fitting::thornton_yield_velocity(pairs_.yield_Pa[k], impact.reduced_radius_m,
+                                                            pairs_.E_star_GPa[k] * 1e9, impact.reduced_mass_kg);
+    return fitting::thornton_cor(impact.normal_speed_mps, v_yield);
+  }
+  std::string description() const override { return "thornton"; }
+
+ private:
+  PairTable pairs_;
+};
+
+}  // namespace
+
+std::shared_ptr<const RestitutionModel> make_table_law(const RestitutionSpec& spec,
+                                                       const std::vector<std::string>& material_names) {
+  fitting::CoefficientTable table =
+      spec.table ? fitting::CoefficientTable::load_json(*spec.table) : fitting::CoefficientTable::thesis_default();
+  const std::string source = spec.table ? spec.table->string() : "thesis default";
+  return std::make_shared<TableRestitution>(std::move(table), source, material_names, material_database(spec));
+}
+
+std::shared_ptr<const RestitutionModel> make_thornton_law(const RestitutionSpec& spec,
+                                                          const std::vector<std::string>& material_names) {
+  return std::make_shared<ThorntonRestitution>(material_names, material_database(spec));
+}
+
+}  // namespace cor::dem

@@ -1,0 +1,100 @@
+// Binary collisions against the analytic LSD result: with the damping of Eq. 48 an isolated collision
+// returns exactly e (the ratio of normal relative speeds after/before), whatever the masses.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "cor/common/error.hpp"
+#include "cor/dem/contact.hpp"
+#include "helpers.hpp"
+
+using namespace cor::dem;
+using namespace cor::dem::testing;
+
+namespace {
+
+// Runs until the contact that forms has ended and the bodies are apart again.
+void run_through_collision(Simulation& sim, size_t contacts_expected_max = 1) {
+  bool touched = false;
+  for (long s = 0; s < 2000000; ++s) {
+    sim.step();
+    const size_t contacts = sim.particle_contacts() + sim.wall_contacts();
+    ASSERT_LE(contacts, contacts_expected_max);
+    if (contacts > 0) touched = true;
+    if (touched && contacts == 0) return;
+  }
+  FAIL() << "collision did not finish";
+}
+
+struct Case {
+  double e, r1, r2, rho1, rho2;
+};
+
+}  // namespace
+
+TEST(Damping, RoundTripsRestitution) {
+  for (double e : {0.05, 0.3, 0.7, 0.9, 0.99, 1.0}) {
+    const double eta = damping_from_restitution(e, 3e-5, 2e4);
+    EXPECT_NEAR(restitution_from_damping(eta, 3e-5, 2e4), e, 1e-12) << e;
+  }
+  EXPECT_THROW(check_restitution(0.0, "e"), cor::Error);
+  EXPECT_THROW(check_restitution(1.01, "e"), cor::Error);
+  EXPECT_THROW(check_restitution(NAN, "e"), cor::Error);
+}
+
+TEST(Damping, ContactTimeMatchesUndampedLimit) {
+  // t_c = pi sqrt(m/k) without damping: half a period of the spring-mass oscillator.
+  EXPECT_NEAR(contact_time(1e-4, 1e4), M_PI * std::sqrt(1e-8), 1e-15);
+}
+
+// Particle-particle, no gravity, head-on at unequal masses: e within 0.1% (analytic: exactly e). The
+// residual is the time discretisation, second order in dt/t_c with the engine's predicted damping
+// velocity and damping window; at dt = t_c/200 it is below 0.04% for e >= 0.1 (at t_c/50 up to ~1% for
+// unlucky phases of the contact's start and end relative to the steps).
+TEST(BinaryCollision, ParticleParticleReturnsE) {
+  const Case cases[] = {{0.9, 0.002, 0.002, 2500, 2500}, {0.5, 0.002, 0.003, 2500, 7800},
+                        {0.7, 0.0015, 0.0025, 1000, 2500}, {0.95, 0.002, 0.002, 7800, 900}, {0.2, 0.003, 0.002, 2500, 2500}};
+  for (const Case& c : cases) {
+    SimulationSetup s = lsd_setup(c.e);
+    s.steps_per_contact = 200;
+    const double gap = 1e-4;
+    s.particles = {sphere({0, 0, 0}, c.r1, c.rho1, {0.6, 0, 0}),
+                   sphere({c.r1 + c.r2 + gap, 0, 0}, c.r2, c.rho2, {-0.4, 0, 0})};
+    Simulation sim(s);
+    const double approach = 1.0;
+    run_through_collision(sim);
+    const double separation = sim.velocities()[1].x - sim.velocities()[0].x;
+    EXPECT_NEAR(separation / approach, c.e, 1e-3 * c.e) << "e=" << c.e << " r=" << c.r1 << "," << c.r2;
+    // Momentum is conserved exactly by the pairwise forces.
+    const double p0 = sim.mass(0) * 0.6 - sim.mass(1) * 0.4;
+    const double p1 = sim.mass(0) * sim.velocities()[0].x + sim.mass(1) * sim.velocities()[1].x;
+    EXPECT_NEAR(p1, p0, 1e-12 * std::abs(sim.mass(0)));
+  }
+}
+
+// Particle-wall (m_eff = m): e within 0.1% for several e and sizes.
+TEST(BinaryCollision, ParticleWallReturnsE) {
+  for (double e : {0.3, 0.6, 0.9, 0.99}) {
+    for (double r : {0.001, 0.004}) {
+      SimulationSetup s = lsd_setup(e);
+      s.steps_per_contact = 200;
+      s.walls = {{"wall", {0, 0, 0}, {0, 0, 1}, 0}};
+      s.particles = {sphere({0, 0, r + 1e-4}, r, 2500, {0, 0, -1.5})};
+      Simulation sim(s);
+      run_through_collision(sim);
+      EXPECT_NEAR(sim.velocities()[0].z / 1.5, e, 1e-3 * e) << "e=" << e << " r=" << r;
+    }
+  }
+}
+
+// An oblique impact with mu = 0 keeps the tangential velocity (no friction, no spin).
+TEST(BinaryCollision, FrictionlessObliqueKeepsTangentialVelocity) {
+  SimulationSetup s = lsd_setup(0.8, 1e4, 0.0);
+  s.walls = {{"wall", {0, 0, 0}, {0, 0, 1}, 0}};
+  s.particles = {sphere({0, 0, 0.0021}, 0.002, 2500, {0.7, 0, -1.0})};
+  Simulation sim(s);
+  run_through_collision(sim);
+  EXPECT_NEAR(sim.velocities()[0].x, 0.7, 1e-12);
+  EXPECT_NEAR(sim.velocities()[0].z, 0.8, 1e-3 * 0.8);
+  EXPECT_NEAR(norm(sim.angular_velocities()[0]), 0.0, 1e-12);
+}
