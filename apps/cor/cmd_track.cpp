@@ -1,0 +1,99 @@
+// cor track SOURCE: COR of every bounce in a drop-test recording.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+
+#include "cor/common/error.hpp"
+#include "cor/common/progress.hpp"
+#include "cor/tracker/track.hpp"
+
+namespace {
+struct TrackArgs {
+  std::string source, out;
+  cor::tracker::TrackOptions options;
+  double fps = 0, mm_per_px = 0, diameter_mm = 0, plate_y = -1;
+  std::string threshold = "otsu", background = "first", mode = "subtract", scale_from = "auto", accel = "free";
+  bool no_window = false, quiet = false;
+};
+
+template <typename T>
+T pick(const std::string& value, const std::string& option, std::initializer_list<std::pair<const char*, T>> choices) {
+  std::string known;
+  for (auto& [name, v] : choices) {
+    if (value == name) return v;
+    known += (known.empty() ? "" : ", ") + std::string(name);
+  }
+  throw cor::UsageError(option + " '" + value + "': expected one of " + known);
+}
+
+cor::tracker::TrackOptions resolve(TrackArgs& a) {
+  using namespace cor::tracker;
+  TrackOptions o = a.options;
+  if (a.fps > 0) o.fps = a.fps;
+  if (a.mm_per_px > 0) o.mm_per_px = a.mm_per_px;
+  if (a.diameter_mm > 0) o.diameter_mm = a.diameter_mm;
+  if (a.plate_y >= 0) o.detect.plate_y_px = a.plate_y;
+  if (a.threshold != "otsu") o.detect.threshold = std::stod(a.threshold);
+  if (a.background.rfind("median", 0) == 0) {
+    o.background = BackgroundKind::median;
+    if (a.background.size() > 7 && a.background[6] == ':') o.median_frames = std::stoi(a.background.substr(7));
+  } else if (a.background != "first") {
+    o.background = BackgroundKind::file;
+    o.background_file = a.background;
+  }
+  o.scale_from = pick<ScaleFrom>(a.scale_from, "--scale-from",
+                                 {{"auto", ScaleFrom::automatic}, {"given", ScaleFrom::given},
+                                  {"diameter", ScaleFrom::diameter}, {"gravity", ScaleFrom::gravity}});
+  o.accel_fixed_to_g = pick<bool>(a.accel, "--accel", {{"free", false}, {"g", true}});
+  o.search_window = !a.no_window;
+  if (pick<bool>(a.mode, "--mode", {{"subtract", false}, {"thesis", true}})) o = TrackOptions::thesis_mode(o);
+  return o;
+}
+
+void run_track(TrackArgs& args) {
+  auto options = resolve(args);
+  auto source = cor::tracker::open_source(args.source);
+  cor::Progress progress("track", source->size(), !args.quiet);
+  options.progress = [&](size_t done, size_t) { progress.update(done); };
+  auto result = cor::tracker::track(*source, options);
+  progress.finish();
+  cor::tracker::write_track_outputs(result, args.out);
+  std::fputs(cor::tracker::bounce_table(result).c_str(), stdout);
+  std::printf("outputs in %s (trajectory.csv, bounces.csv, summary.json, trajectory.png)\n", args.out.c_str());
+  size_t measured = 0;
+  for (const auto& b : result.bounces) measured += b.measured;
+  if (result.bounces.empty()) throw cor::Error(args.source + ": the particle never bounces in view: no COR");
+  if (measured == 0) throw cor::Error(args.source + ": no bounce could be measured (see the flags in bounces.csv)");
+}
+}  // namespace
+
+void register_track(CLI::App& app) {
+  auto args = std::make_shared<TrackArgs>();
+  auto& o = args->options;
+  auto* cmd = app.add_subcommand("track", "Track a particle in drop-test frames: impact/rebound velocity and COR of every bounce");
+  cmd->add_option("source", args->source, "Folder of frames (PNG, BMP, TIFF 8/16-bit, JPEG), ordered by the number in the name")
+      ->required();
+  cmd->add_option("--out", args->out, "Output folder")->required();
+  cmd->add_option("--fps", args->fps, "Frame rate (frames per second)")->check(CLI::PositiveNumber);
+  cmd->add_option("--mm-per-px", args->mm_per_px, "Scale, if known")->check(CLI::PositiveNumber);
+  cmd->add_option("--diameter-mm", args->diameter_mm, "Particle diameter: gives a scale from the blob")
+      ->check(CLI::PositiveNumber);
+  cmd->add_option("--scale-from", args->scale_from, "Scale used for speeds: auto (given, else diameter, else gravity), "
+                  "given, diameter, gravity")->capture_default_str();
+  cmd->add_option("--accel", args->accel, "Ballistic fits' acceleration: free, or g (fixed, needs a scale)")
+      ->capture_default_str();
+  cmd->add_option("--background", args->background, "Reference frame: first, median[:N] (per-pixel median of N frames), "
+                  "or an image file")->capture_default_str();
+  cmd->add_option("--threshold", args->threshold, "Threshold on the difference, grey levels (8-bit units), or otsu")
+      ->capture_default_str();
+  cmd->add_option("--mode", args->mode, "subtract (grey-level difference, ballistic fits) or thesis (binarize, "
+                  "subtract, finite differences)")->capture_default_str();
+  cmd->add_option("--plate-y", args->plate_y, "Image row of the plate surface (default: found in the reference)");
+  cmd->add_option("--min-area", o.detect.min_area_px, "Smallest blob, px")->capture_default_str();
+  cmd->add_option("--min-circularity", o.detect.min_circularity, "Least blob circularity 4 pi A / P^2")->capture_default_str();
+  cmd->add_option("--min-fit-points", o.min_fit_points, "Least clean frames for a flight's fit")->capture_default_str();
+  cmd->add_option("--gravity", o.gravity_mps2, "Local gravity, m/s^2")->capture_default_str();
+  cmd->add_option("--decode-threads", o.decode_threads, "Threads decoding frames ahead")->capture_default_str();
+  cmd->add_flag("--no-window", args->no_window, "Search the whole frame every time");
+  cmd->add_flag("--quiet", args->quiet, "No progress display");
+  cmd->callback([args] { run_track(*args); });
+}

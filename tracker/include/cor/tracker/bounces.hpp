@@ -1,0 +1,54 @@
+#pragma once
+// From a trajectory of detections to bounces: contacts are where the sphere is lowest next to the plate,
+// free flights between them get a ballistic fit, and each contact's impact and rebound velocities are
+// the fits' derivatives where they meet the contact height. Velocities here are in px/s (image y down).
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cor/tracker/ballistic.hpp"
+#include "cor/tracker/detect.hpp"
+
+namespace cor::tracker {
+
+struct Segment {
+  std::vector<size_t> members;  // indices into the detections used for the fit
+  std::optional<BallisticFit> fit;
+  std::string problem;  // why there is no fit
+};
+
+struct BounceMeasurement {
+  int index = 0;  // 1-based, in time order
+  bool measured = false;
+  std::string flags;  // reasons a bounce is not measured, or caveats ("|" separated)
+  double t_impact_s = 0, contact_duration_s = 0;
+  double v_impact_px_s = 0, v_rebound_px_s = 0, v_impact_std_px_s = 0, v_rebound_std_px_s = 0;
+  double vx_impact_px_s = 0, vx_rebound_px_s = 0;
+  double cor = 0, cor_std = 0;
+  int frames_before = 0, frames_after = 0;
+  int segment_before = -1, segment_after = -1;
+};
+
+struct AnalysisOptions {
+  int min_fit_points = 5;
+  std::optional<double> fixed_accel_px_s2;  // gravity in px/s^2 when the scale is known
+  std::optional<double> plate_y_px;
+};
+
+struct TrajectoryAnalysis {
+  std::vector<Segment> segments;
+  std::vector<BounceMeasurement> bounces;
+  std::optional<double> contact_y_px;  // centre height at contact, image y
+  std::optional<double> diameter_px;   // median over clean frames
+  std::vector<std::string> warnings;
+};
+
+// Marks detections used in fits, rejected as outliers (kFitOutlier) or next to a contact (kInContact).
+TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& detections, const AnalysisOptions& options);
+
+// The thesis's procedure: finite differences of positions over the frame interval on either side of the
+// lowest frame of each contact.
+std::vector<BounceMeasurement> finite_difference_bounces(const std::vector<Detection>& detections,
+                                                         const AnalysisOptions& options);
+
+}  // namespace cor::tracker

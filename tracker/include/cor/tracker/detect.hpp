@@ -1,0 +1,84 @@
+#pragma once
+// Finding the particle in one frame: reference (background) subtraction, threshold, blob selection,
+// hole filling, sub-pixel centroid. Pixel coordinates follow SPEC section 2: x right, y down, origin at
+// the top-left corner of the top-left pixel, so a pixel's centre is at (i + 0.5, j + 0.5).
+#include <optional>
+#include <opencv2/core.hpp>
+#include <string>
+
+#include "cor/tracker/frame_source.hpp"
+
+namespace cor::tracker {
+
+// Why a detection is not a clean free-flight position (bit flags).
+enum DetectionFlag : unsigned {
+  kNoParticle = 1u << 0,
+  kTouchesPlate = 1u << 1,
+  kTouchesBorder = 1u << 2,
+  kSecondParticle = 1u << 3,
+  kUnreadable = 1u << 4,
+  kFitOutlier = 1u << 5,
+  kInContact = 1u << 6,
+};
+std::string flags_text(unsigned flags);  // "touches_plate|second_particle", "" when clean
+
+struct Detection {
+  long frame = 0;
+  double t_s = 0;
+  bool found = false;
+  double x_px = 0, y_px = 0;   // sub-pixel centroid
+  double area_px = 0;          // filled blob area
+  double diameter_px = 0;      // from the blob's minor second moment: immune to motion blur
+  double bottom_px = 0;        // lowest blob edge (image y of the bottom of its lowest pixel)
+  double circularity = 0;
+  double threshold = 0;        // grey levels actually used
+  unsigned flags = 0;
+  bool cut_by_window = false;  // the blob reaches the search window's edge: search again, wider
+  bool usable() const { return found && (flags & (kTouchesPlate | kTouchesBorder | kUnreadable)) == 0; }
+};
+
+enum class DetectionMode {
+  subtract_then_threshold,  // grey-level difference to the reference, then threshold (default)
+  thesis,                   // the thesis's: binarize frame and reference, subtract the binaries
+};
+
+struct DetectOptions {
+  DetectionMode mode = DetectionMode::subtract_then_threshold;
+  std::optional<double> threshold;  // grey levels (8-bit units); empty: Otsu, at least 5 noise sigmas
+  double min_area_px = 30;
+  double min_circularity = 0.3;
+  bool fill_holes = true;
+  bool compensate_flicker = true;  // divide each frame by its light gain relative to the reference
+  std::optional<double> plate_y_px;  // image row of the plate surface; empty: found or none
+  double plate_margin_px = 1.5;      // a blob this close to the plate counts as touching it
+};
+
+// Grey-level images in float, 8-bit units (a 16-bit frame is scaled by 255/full_scale).
+cv::Mat to_float_grey(const cv::Mat& frame, double full_scale);
+
+// The plate's surface: the strongest horizontal edge in the lower two thirds of the reference frame,
+// or nothing when no edge stands out.
+std::optional<double> find_plate_row(const cv::Mat& background);
+
+class Detector {
+ public:
+  Detector(cv::Mat background, DetectOptions options);
+  // `window`: search only there (empty: the whole frame). `predicted`: prefer the blob nearest to it.
+  Detection detect(const cv::Mat& frame, const std::optional<cv::Rect>& window = std::nullopt,
+                   const std::optional<cv::Point2d>& predicted = std::nullopt) const;
+  std::optional<double> plate_y() const { return plate_y_; }
+  const cv::Mat& background() const { return background_; }
+
+ private:
+  double light_gain(const cv::Mat& frame) const;
+  cv::Mat difference(const cv::Mat& frame, const cv::Rect& region) const;
+  double threshold_for(const cv::Mat& diff) const;
+  cv::Mat binary_thesis(const cv::Mat& frame, const cv::Rect& region) const;
+
+  cv::Mat background_;
+  DetectOptions options_;
+  std::optional<double> plate_y_;
+  double background_level_ = 0;  // Otsu level of the reference, for the thesis mode
+};
+
+}  // namespace cor::tracker

@@ -1,0 +1,53 @@
+#pragma once
+// Where frames come from. A source is random-access: frame i of size() has a frame number (from the file
+// name, so that a missing file is a gap in time) and decodes to a single-channel 8- or 16-bit image.
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+namespace cor::tracker {
+
+class FrameSource {
+ public:
+  virtual ~FrameSource() = default;
+  virtual size_t size() const = 0;
+  // The frame's number in the recording: its time is number / fps.
+  virtual long frame_number(size_t i) const = 0;
+  // Single-channel CV_8U or CV_16U; throws cor::Error naming the file when it cannot be decoded.
+  virtual cv::Mat read(size_t i) const = 0;
+  // Full-scale value of the pixels (255, 4095, 65535): thresholds are in 8-bit grey levels after scaling.
+  virtual double full_scale() const = 0;
+  virtual std::optional<double> fps() const { return std::nullopt; }
+  // For messages: the file (and frame) that frame i comes from.
+  virtual std::string describe(size_t i) const = 0;
+  virtual std::string description() const = 0;
+};
+
+// A folder of PNG, BMP, TIFF (8/16-bit), JPEG frames, ordered by the last number in the file name.
+class FolderSource : public FrameSource {
+ public:
+  explicit FolderSource(const std::filesystem::path& folder);
+  size_t size() const override { return files_.size(); }
+  long frame_number(size_t i) const override { return numbers_[i]; }
+  cv::Mat read(size_t i) const override;
+  double full_scale() const override { return full_scale_; }
+  std::string describe(size_t i) const override { return files_[i].string(); }
+  std::string description() const override { return "folder " + folder_.string(); }
+
+ private:
+  std::filesystem::path folder_;
+  std::vector<std::filesystem::path> files_;
+  std::vector<long> numbers_;
+  double full_scale_ = 255;
+};
+
+// Converts a decoded frame to single-channel (colour frames are averaged to grey).
+cv::Mat to_single_channel(const cv::Mat& decoded, const std::string& what);
+
+// Opens a folder of frames (later: video files, Photron .cih/.cihx).
+std::unique_ptr<FrameSource> open_source(const std::filesystem::path& path);
+
+}  // namespace cor::tracker

@@ -1,0 +1,82 @@
+#pragma once
+// The measurement pipeline (SPEC section 3): frames -> detections -> trajectory -> bounces with COR.
+#include <filesystem>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cor/tracker/bounces.hpp"
+#include "cor/tracker/detect.hpp"
+#include "cor/tracker/frame_source.hpp"
+
+namespace cor::tracker {
+
+enum class BackgroundKind { first_frame, median, file };
+enum class ScaleFrom { automatic, given, diameter, gravity };
+enum class VelocityMethod { ballistic_fit, finite_difference };
+
+struct TrackOptions {
+  std::optional<double> fps;  // required unless the source knows it
+  BackgroundKind background = BackgroundKind::first_frame;
+  int median_frames = 25;
+  std::filesystem::path background_file;
+  DetectOptions detect;
+  VelocityMethod velocity = VelocityMethod::ballistic_fit;
+  std::optional<double> mm_per_px;
+  std::optional<double> diameter_mm;
+  ScaleFrom scale_from = ScaleFrom::automatic;  // given, else diameter, else gravity
+  bool accel_fixed_to_g = false;                // needs a scale that is not the gravity one
+  double gravity_mps2 = 9.81;
+  int min_fit_points = 5;
+  bool search_window = true;  // after a detection, look only around the predicted position
+  int decode_threads = 1;     // frames decoded ahead, in parallel with the detection
+  std::function<void(size_t done, size_t total)> progress;
+
+  // The thesis's procedure: binarize, subtract, finite differences.
+  static TrackOptions thesis_mode(TrackOptions base);
+};
+
+struct ScaleEstimate {
+  std::optional<double> given_mm_per_px;
+  std::optional<double> diameter_mm_per_px;
+  std::optional<double> gravity_mm_per_px, gravity_std_mm_per_px;
+  double used_mm_per_px = 0;
+  std::string used_from;  // "given", "diameter", "gravity", or "none" (speeds in px/s then)
+};
+
+// A bounce in SI units (speeds positive, m/s).
+struct Bounce {
+  int index = 0;
+  bool measured = false;
+  std::string flags;
+  double t_impact_s = 0, contact_duration_s = 0;
+  double v_impact_mps = 0, v_rebound_mps = 0, v_impact_std_mps = 0, v_rebound_std_mps = 0;
+  double cor = 0, cor_std = 0;
+  double vx_impact_mps = 0, vx_rebound_mps = 0, impact_angle_deg = 0, rebound_angle_deg = 0;
+  int frames_before = 0, frames_after = 0;
+};
+
+struct TrackResult {
+  std::string source;
+  double fps = 0;
+  size_t frames_read = 0;
+  std::vector<Detection> detections;
+  TrajectoryAnalysis analysis;
+  std::vector<Bounce> bounces;
+  ScaleEstimate scale;
+  std::optional<double> plate_y_px;
+  std::vector<std::string> warnings;
+  nlohmann::json settings;
+  double wall_s = 0;
+};
+
+TrackResult track(const FrameSource& source, const TrackOptions& options);
+
+// trajectory.csv, bounces.csv, summary.json, trajectory.png in `out`, each written atomically.
+void write_track_outputs(const TrackResult& result, const std::filesystem::path& out);
+// The readable table for a terminal.
+std::string bounce_table(const TrackResult& result);
+
+}  // namespace cor::tracker

@@ -1,0 +1,271 @@
+#include "cor/tracker/detect.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "cor/common/error.hpp"
+
+namespace cor::tracker {
+
+std::string flags_text(unsigned flags) {
+  static const std::pair<unsigned, const char*> names[] = {
+      {kNoParticle, "no_particle"},   {kTouchesPlate, "touches_plate"}, {kTouchesBorder, "touches_border"},
+      {kSecondParticle, "second_particle"}, {kUnreadable, "unreadable"}, {kFitOutlier, "fit_outlier"},
+      {kInContact, "in_contact"}};
+  std::string text;
+  for (auto [bit, name] : names)
+    if (flags & bit) {
+      if (!text.empty()) text += '|';
+      text += name;
+    }
+  return text;
+}
+
+cv::Mat to_float_grey(const cv::Mat& frame, double full_scale) {
+  cv::Mat out;
+  frame.convertTo(out, CV_32F, 255.0 / full_scale);
+  return out;
+}
+
+std::optional<double> find_plate_row(const cv::Mat& background) {
+  cv::Mat row_means;
+  cv::reduce(background, row_means, 1, cv::REDUCE_AVG, CV_64F);
+  const int rows = background.rows;
+  std::vector<double> steps;
+  int best_row = -1;
+  double best_step = 0;
+  for (int r = std::max(1, rows / 3); r < rows; ++r) {
+    double step = std::abs(row_means.at<double>(r) - row_means.at<double>(r - 1));
+    steps.push_back(step);
+    if (step > best_step) best_step = step, best_row = r;
+  }
+  if (steps.empty()) return std::nullopt;
+  std::nth_element(steps.begin(), steps.begin() + steps.size() / 2, steps.end());
+  double typical = steps[steps.size() / 2];
+  // A plate edge is a step of many grey levels, far above the row-to-row changes of the light field.
+  if (best_step < 8.0 || best_step < 20 * typical) return std::nullopt;
+  return static_cast<double>(best_row);
+}
+
+namespace {
+double median_of(std::vector<float>& values) {
+  if (values.empty()) return 0;
+  auto mid = values.begin() + values.size() / 2;
+  std::nth_element(values.begin(), mid, values.end());
+  return *mid;
+}
+
+double otsu_level(const cv::Mat& image_float) {
+  cv::Mat as8;
+  image_float.convertTo(as8, CV_8U);
+  cv::Mat ignored;
+  return cv::threshold(as8, ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
+}
+
+struct Blob {
+  cv::Rect box;        // in region coordinates
+  cv::Mat filled;      // CV_8U mask over `box`, holes filled
+  cv::Mat holes;       // the filled-in pixels
+  double area = 0, circularity = 0;
+  cv::Point2d centre;  // rough, region coordinates
+};
+
+Blob describe_blob(const cv::Mat& labels, int label, const cv::Rect& box, bool fill_holes) {
+  Blob blob;
+  blob.box = box;
+  cv::Mat mask = labels(box) == label;
+  blob.filled = mask.clone();
+  blob.holes = cv::Mat::zeros(mask.size(), CV_8U);
+  if (fill_holes) {
+    cv::Mat outside;
+    cv::copyMakeBorder(mask, outside, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);
+    cv::floodFill(outside, cv::Point(0, 0), 255);  // everything reachable from outside the blob
+    cv::Mat reached = outside(cv::Rect(1, 1, mask.cols, mask.rows));
+    blob.holes = reached == 0;
+    blob.filled = mask | blob.holes;
+  }
+  blob.area = cv::countNonZero(blob.filled);
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(blob.filled.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  double perimeter = 0;
+  for (const auto& c : contours) perimeter = std::max(perimeter, cv::arcLength(c, true));
+  blob.circularity = perimeter > 0 ? std::min(1.0, 4 * M_PI * blob.area / (perimeter * perimeter)) : 0;
+  cv::Moments m = cv::moments(blob.filled, true);
+  blob.centre = m.m00 > 0 ? cv::Point2d(box.x + m.m10 / m.m00, box.y + m.m01 / m.m00) : cv::Point2d(box.x, box.y);
+  return blob;
+}
+
+// Intensity-weighted centroid and blur-immune diameter of a blob. Each pixel's weight is its share of
+// the particle's contrast (so edge pixels count by coverage), 1 in filled holes.
+void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool thesis, Detection& d) {
+  const int pad = 3;
+  cv::Rect outer(blob.box.x - pad, blob.box.y - pad, blob.box.width + 2 * pad, blob.box.height + 2 * pad);
+  outer &= cv::Rect(0, 0, diff.cols, diff.rows);
+  cv::Mat filled = cv::Mat::zeros(outer.size(), CV_8U), holes = filled.clone();
+  cv::Rect inner(blob.box.x - outer.x, blob.box.y - outer.y, blob.box.width, blob.box.height);
+  blob.filled.copyTo(filled(inner));
+  blob.holes.copyTo(holes(inner));
+
+  cv::Mat weights;
+  if (thesis) {
+    filled.convertTo(weights, CV_64F, 1.0 / 255);
+  } else {
+    cv::Mat eroded, dilated;
+    cv::erode(filled, eroded, cv::Mat());
+    cv::dilate(filled, dilated, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+    std::vector<float> interior;
+    cv::Mat d_outer = diff(outer);
+    for (int y = 0; y < outer.height; ++y)
+      for (int x = 0; x < outer.width; ++x)
+        if (eroded.at<uchar>(y, x) && !holes.at<uchar>(y, x)) interior.push_back(d_outer.at<float>(y, x));
+    double contrast = std::max(1e-3, median_of(interior));
+    d_outer.convertTo(weights, CV_64F, 1.0 / contrast);
+    cv::min(weights, 1.0, weights);
+    cv::max(weights, 0.0, weights);
+    weights.setTo(0, dilated == 0);
+    weights.setTo(1, holes);
+    // The interior is solid particle: weight 1 there keeps the diameter measure exact for shaded or
+    // transparent particles whose inside is not uniformly dark.
+    weights.setTo(1, eroded);
+  }
+  double sw = 0, sx = 0, sy = 0;
+  for (int y = 0; y < weights.rows; ++y) {
+    const double* w = weights.ptr<double>(y);
+    for (int x = 0; x < weights.cols; ++x) {
+      sw += w[x];
+      sx += w[x] * (x + 0.5);
+      sy += w[x] * (y + 0.5);
+    }
+  }
+  double mx = sx / sw, my = sy / sw, sxx = 0, syy = 0, sxy = 0;
+  for (int y = 0; y < weights.rows; ++y) {
+    const double* w = weights.ptr<double>(y);
+    for (int x = 0; x < weights.cols; ++x) {
+      double dx = x + 0.5 - mx, dy = y + 0.5 - my;
+      sxx += w[x] * dx * dx, syy += w[x] * dy * dy, sxy += w[x] * dx * dy;
+    }
+  }
+  sxx /= sw, syy /= sw, sxy /= sw;
+  double minor = 0.5 * (sxx + syy) - std::sqrt(0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy);
+  d.x_px = region.x + outer.x + mx;
+  d.y_px = region.y + outer.y + my;
+  // A uniform disk has variance R^2/4 along every axis; blur only stretches the major axis.
+  d.diameter_px = 4 * std::sqrt(std::max(0.0, minor));
+  d.area_px = blob.area;
+  d.circularity = blob.circularity;
+  d.bottom_px = region.y + blob.box.y + blob.box.height;
+}
+}  // namespace
+
+Detector::Detector(cv::Mat background, DetectOptions options)
+    : background_(std::move(background)), options_(std::move(options)) {
+  if (background_.empty() || background_.type() != CV_32F) throw Error("internal: background must be CV_32F");
+  plate_y_ = options_.plate_y_px ? options_.plate_y_px : find_plate_row(background_);
+  if (plate_y_ && (*plate_y_ <= 0 || *plate_y_ > background_.rows))
+    throw UsageError("--plate-y " + std::to_string(*plate_y_) + " is outside the image (0.." +
+                     std::to_string(background_.rows) + ")");
+  background_level_ = otsu_level(background_);
+}
+
+double Detector::light_gain(const cv::Mat& frame) const {
+  if (!options_.compensate_flicker || options_.mode == DetectionMode::thesis) return 1.0;
+  const int rows = plate_y_ ? static_cast<int>(*plate_y_) : frame.rows;
+  std::vector<float> ratios;
+  ratios.reserve(static_cast<size_t>(rows / 8 + 1) * (frame.cols / 8 + 1));
+  for (int y = 4; y < rows; y += 8) {
+    const float* f = frame.ptr<float>(y);
+    const float* b = background_.ptr<float>(y);
+    for (int x = 4; x < frame.cols; x += 8)
+      if (b[x] > 10) ratios.push_back(f[x] / b[x]);
+  }
+  double gain = median_of(ratios);
+  return gain > 0.2 && gain < 5 ? gain : 1.0;
+}
+
+cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region) const {
+  const double gain = light_gain(frame);
+  cv::Mat diff;
+  cv::absdiff(frame(region) * (1.0 / gain), background_(region), diff);
+  return diff;
+}
+
+double Detector::threshold_for(const cv::Mat& diff) const {
+  if (options_.threshold) return *options_.threshold;
+  std::vector<float> sample;
+  const int step = std::max(1, static_cast<int>(std::sqrt(diff.total() / 20000.0)));
+  for (int y = 0; y < diff.rows; y += step)
+    for (int x = 0; x < diff.cols; x += step) sample.push_back(diff.at<float>(y, x));
+  // |difference of noise| is half-normal: its median is 0.674 sigma.
+  double noise_sigma = median_of(sample) / 0.6745;
+  return std::max({otsu_level(diff), 5 * noise_sigma, 3.0});
+}
+
+cv::Mat Detector::binary_thesis(const cv::Mat& frame, const cv::Rect& region) const {
+  double level = options_.threshold ? *options_.threshold : otsu_level(frame);
+  cv::Mat frame_bin = frame(region) > level, ref_bin = background_(region) > background_level_;
+  cv::Mat diff;
+  cv::absdiff(frame_bin, ref_bin, diff);
+  return diff;
+}
+
+Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& window,
+                           const std::optional<cv::Point2d>& predicted) const {
+  const bool thesis = options_.mode == DetectionMode::thesis;
+  cv::Rect region = window ? *window & cv::Rect(0, 0, frame.cols, frame.rows) : cv::Rect(0, 0, frame.cols, frame.rows);
+  if (plate_y_ && !thesis) region.height = std::max(0, std::min(region.height, static_cast<int>(*plate_y_) - region.y));
+  Detection d;
+  if (region.area() == 0) {
+    d.flags = kNoParticle;
+    return d;
+  }
+  cv::Mat diff, binary;
+  if (thesis) {
+    binary = binary_thesis(frame, region);
+    diff = cv::Mat();
+    binary.convertTo(diff, CV_32F, 1.0 / 255);
+  } else {
+    diff = difference(frame, region);
+    d.threshold = threshold_for(diff);
+    binary = diff > d.threshold;
+  }
+  cv::Mat labels, stats, centroids;
+  int n = cv::connectedComponentsWithStats(binary, labels, stats, centroids, 8, CV_32S);
+  std::vector<Blob> blobs;
+  for (int l = 1; l < n; ++l) {
+    if (stats.at<int>(l, cv::CC_STAT_AREA) < options_.min_area_px) continue;
+    cv::Rect box(stats.at<int>(l, cv::CC_STAT_LEFT), stats.at<int>(l, cv::CC_STAT_TOP),
+                 stats.at<int>(l, cv::CC_STAT_WIDTH), stats.at<int>(l, cv::CC_STAT_HEIGHT));
+    Blob blob = describe_blob(labels, l, box, options_.fill_holes && !thesis);
+    if (thesis || blob.circularity >= options_.min_circularity) blobs.push_back(std::move(blob));
+  }
+  if (blobs.empty()) {
+    d.flags = kNoParticle;
+    return d;
+  }
+  double largest = 0;
+  for (const auto& b : blobs) largest = std::max(largest, b.area);
+  auto score = [&](const Blob& b) {
+    if (!predicted || thesis) return -b.area;
+    cv::Point2d c(region.x + b.centre.x, region.y + b.centre.y);
+    return b.area >= 0.25 * largest ? cv::norm(c - *predicted) : 1e12 - b.area;
+  };
+  auto best = std::min_element(blobs.begin(), blobs.end(), [&](const Blob& a, const Blob& b) { return score(a) < score(b); });
+  for (const auto& b : blobs)
+    if (&b != &*best && b.area >= 0.5 * best->area && !thesis) d.flags |= kSecondParticle;
+
+  d.found = true;
+  refine(*best, diff, region, thesis, d);
+  const cv::Rect box(region.x + best->box.x, region.y + best->box.y, best->box.width, best->box.height);
+  if (box.x <= 0 || box.y <= 0 || box.x + box.width >= frame.cols || box.y + box.height >= frame.rows)
+    d.flags |= kTouchesBorder;
+  if (plate_y_ && d.bottom_px >= *plate_y_ - options_.plate_margin_px) d.flags |= kTouchesPlate;
+  const int floor_row = plate_y_ && !thesis ? static_cast<int>(*plate_y_) : frame.rows;
+  d.cut_by_window = (box.x <= region.x && region.x > 0) || (box.y <= region.y && region.y > 0) ||
+                    (box.br().x >= region.br().x && region.br().x < frame.cols) ||
+                    (box.br().y >= region.br().y && region.br().y < floor_row);
+  return d;
+}
+
+}  // namespace cor::tracker

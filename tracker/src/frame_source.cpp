@@ -1,0 +1,83 @@
+#include "cor/tracker/frame_source.hpp"
+
+#include <algorithm>
+#include <map>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "cor/common/error.hpp"
+#include "cor/common/strings.hpp"
+
+namespace cor::tracker {
+namespace fs = std::filesystem;
+
+namespace {
+bool is_image_file(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".png" || ext == ".bmp" || ext == ".tif" || ext == ".tiff" || ext == ".jpg" || ext == ".jpeg";
+}
+}  // namespace
+
+cv::Mat to_single_channel(const cv::Mat& decoded, const std::string& what) {
+  if (decoded.empty()) throw Error(what + ": cannot decode image (unreadable or truncated)");
+  if (decoded.depth() != CV_8U && decoded.depth() != CV_16U)
+    throw Error(what + ": unsupported pixel type (8- or 16-bit integer frames expected)");
+  if (decoded.channels() == 1) return decoded;
+  cv::Mat grey;
+  if (decoded.channels() == 3)
+    cv::cvtColor(decoded, grey, cv::COLOR_BGR2GRAY);
+  else if (decoded.channels() == 4)
+    cv::cvtColor(decoded, grey, cv::COLOR_BGRA2GRAY);
+  else
+    throw Error(what + ": " + std::to_string(decoded.channels()) + " channels not supported");
+  return grey;
+}
+
+FolderSource::FolderSource(const fs::path& folder) : folder_(folder) {
+  std::error_code ec;
+  if (!fs::exists(folder, ec)) throw Error(folder.string() + ": no such file or directory");
+  if (!fs::is_directory(folder, ec)) throw Error(folder.string() + ": not a folder of frames");
+  for (const auto& entry : fs::directory_iterator(folder, ec))
+    if (entry.is_regular_file() && is_image_file(entry.path())) files_.push_back(entry.path());
+  if (ec) throw Error(folder.string() + ": cannot list: " + ec.message());
+  if (files_.empty())
+    throw Error(folder.string() + ": no frames (PNG, BMP, TIFF or JPEG files) in this folder");
+  std::sort(files_.begin(), files_.end(),
+            [](const fs::path& a, const fs::path& b) { return natural_less(a.filename().string(), b.filename().string()); });
+
+  std::map<long, fs::path> seen;
+  bool all_numbered = std::all_of(files_.begin(), files_.end(),
+                                  [](const fs::path& p) { return last_number_in(p.stem().string()) >= 0; });
+  for (size_t i = 0; i < files_.size(); ++i) {
+    long number = all_numbered ? last_number_in(files_[i].stem().string()) : static_cast<long>(i);
+    auto [it, inserted] = seen.emplace(number, files_[i]);
+    if (!inserted)
+      throw Error(folder.string() + ": frames " + it->second.filename().string() + " and " +
+                  files_[i].filename().string() + " have the same number " + std::to_string(number));
+    numbers_.push_back(number);
+  }
+  // Order by number (natural order of names can differ when prefixes differ).
+  std::vector<size_t> order(files_.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return numbers_[a] < numbers_[b]; });
+  std::vector<fs::path> files;
+  std::vector<long> numbers;
+  for (size_t i : order) files.push_back(files_[i]), numbers.push_back(numbers_[i]);
+  files_ = std::move(files);
+  numbers_ = std::move(numbers);
+
+  cv::Mat first = read(0);
+  full_scale_ = first.depth() == CV_16U ? 65535.0 : 255.0;
+}
+
+cv::Mat FolderSource::read(size_t i) const {
+  cv::Mat decoded = cv::imread(files_.at(i).string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+  return to_single_channel(decoded, files_[i].string());
+}
+
+std::unique_ptr<FrameSource> open_source(const fs::path& path) {
+  return std::make_unique<FolderSource>(path);
+}
+
+}  // namespace cor::tracker

@@ -1,0 +1,186 @@
+#include <chrono>
+#include <cmath>
+#include <ctime>
+#include <map>
+
+#include "cor/common/csv.hpp"
+#include "cor/common/files.hpp"
+#include "cor/common/plot.hpp"
+#include "cor/common/strings.hpp"
+#include "cor/tracker/track.hpp"
+
+namespace cor::tracker {
+namespace fs = std::filesystem;
+
+namespace {
+std::string num(double v) { return format_double(v); }
+
+std::map<size_t, int> segment_of_detection(const TrackResult& r) {
+  std::map<size_t, int> of;
+  for (size_t s = 0; s < r.analysis.segments.size(); ++s)
+    for (size_t i : r.analysis.segments[s].members) of[i] = static_cast<int>(s);
+  return of;
+}
+
+void write_trajectory_csv(const TrackResult& r, const fs::path& path) {
+  CsvWriter csv({"frame", "t_s", "x_px", "y_px", "found", "area_px", "diameter_px", "circularity", "segment",
+                 "y_fit_px", "residual_px", "flags"},
+                {"cor track trajectory: pixel centre at (i+0.5, j+0.5), x right, y down; t = frame / fps",
+                 "segment: the free flight whose ballistic fit used this frame (-1: not used)"});
+  auto seg_of = segment_of_detection(r);
+  for (size_t i = 0; i < r.detections.size(); ++i) {
+    const auto& d = r.detections[i];
+    auto it = seg_of.find(i);
+    int seg = it == seg_of.end() ? -1 : it->second;
+    double fit_y = std::nan("");
+    if (seg >= 0 && r.analysis.segments[seg].fit) fit_y = r.analysis.segments[seg].fit->y(d.t_s);
+    const double nan = std::nan("");
+    csv.add_row({std::to_string(d.frame), num(d.t_s), num(d.found ? d.x_px : nan), num(d.found ? d.y_px : nan),
+                 d.found ? "1" : "0", num(d.found ? d.area_px : nan), num(d.found ? d.diameter_px : nan),
+                 num(d.found ? d.circularity : nan), std::to_string(seg), num(fit_y),
+                 num(d.found ? d.y_px - fit_y : nan), flags_text(d.flags)});
+  }
+  csv.save(path);
+}
+
+void write_bounces_csv(const TrackResult& r, const fs::path& path) {
+  CsvWriter csv({"bounce", "t_impact_s", "v_impact_mps", "v_rebound_mps", "cor", "cor_std", "v_impact_std_mps",
+                 "v_rebound_std_mps", "vx_impact_mps", "vx_rebound_mps", "impact_angle_deg", "rebound_angle_deg",
+                 "contact_duration_s", "frames_before", "frames_after", "measured", "flags"},
+                {"cor track bounces: speeds are normal (vertical) components, positive, in m/s (px/s if no "
+                 "scale: see summary.json); cor = v_rebound / v_impact; *_std from the fits' covariance; "
+                 "scale " + r.scale.used_from + " " + num(r.scale.used_mm_per_px) + " mm/px"});
+  for (const auto& b : r.bounces)
+    csv.add_row({std::to_string(b.index), num(b.t_impact_s), num(b.v_impact_mps), num(b.v_rebound_mps), num(b.cor),
+                 num(b.cor_std), num(b.v_impact_std_mps), num(b.v_rebound_std_mps), num(b.vx_impact_mps),
+                 num(b.vx_rebound_mps), num(b.impact_angle_deg), num(b.rebound_angle_deg),
+                 num(b.contact_duration_s), std::to_string(b.frames_before), std::to_string(b.frames_after),
+                 b.measured ? "1" : "0", b.flags});
+  csv.save(path);
+}
+
+nlohmann::json optional_json(const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(); }
+
+std::string utc_now() {
+  std::time_t now = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+  return buf;
+}
+
+nlohmann::json summary_json(const TrackResult& r) {
+  nlohmann::json j;
+  j["program"] = "cor " COR_VERSION;
+  j["created_utc"] = utc_now();
+  j["source"] = r.source;
+  j["fps"] = r.fps;
+  j["frames"] = r.frames_read;
+  j["frames_with_particle"] = std::count_if(r.detections.begin(), r.detections.end(), [](auto& d) { return d.found; });
+  j["settings"] = r.settings;
+  j["plate_y_px"] = optional_json(r.plate_y_px);
+  j["contact_y_px"] = optional_json(r.analysis.contact_y_px);
+  j["diameter_px"] = optional_json(r.analysis.diameter_px);
+  j["scale"] = {{"used_mm_per_px", r.scale.used_mm_per_px},
+                {"used_from", r.scale.used_from},
+                {"given_mm_per_px", optional_json(r.scale.given_mm_per_px)},
+                {"diameter_mm_per_px", optional_json(r.scale.diameter_mm_per_px)},
+                {"gravity_mm_per_px", optional_json(r.scale.gravity_mm_per_px)},
+                {"gravity_std_mm_per_px", optional_json(r.scale.gravity_std_mm_per_px)}};
+  auto& segs = j["flights"] = nlohmann::json::array();
+  for (const auto& s : r.analysis.segments) {
+    nlohmann::json js{{"points", s.members.size()}};
+    if (s.fit)
+      js.update({{"t_first_s", s.fit->t_first}, {"t_last_s", s.fit->t_last}, {"accel_px_s2", s.fit->p[2]},
+                 {"accel_std_px_s2", std::sqrt(s.fit->cov(2, 2))}, {"rms_px", s.fit->rms_px}});
+    else
+      js["problem"] = s.problem;
+    segs.push_back(js);
+  }
+  auto& bounces = j["bounces"] = nlohmann::json::array();
+  for (const auto& b : r.bounces) {
+    auto val = [&](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(); };
+    bounces.push_back({{"bounce", b.index}, {"measured", b.measured}, {"t_impact_s", b.t_impact_s},
+                       {"v_impact_mps", val(b.v_impact_mps)}, {"v_rebound_mps", val(b.v_rebound_mps)},
+                       {"cor", val(b.cor)}, {"cor_std", val(b.cor_std)}, {"impact_angle_deg", val(b.impact_angle_deg)},
+                       {"frames_before", b.frames_before}, {"frames_after", b.frames_after}, {"flags", b.flags}});
+  }
+  j["warnings"] = r.warnings;
+  j["wall_s"] = r.wall_s;
+  return j;
+}
+
+void write_plot(const TrackResult& r, const fs::path& path) {
+  const bool scaled = r.scale.used_mm_per_px > 0;
+  const double k = scaled ? r.scale.used_mm_per_px : 1.0;
+  const double ref = r.analysis.contact_y_px.value_or(r.plate_y_px.value_or(0.0));
+  auto height = [&](double y_px) { return (ref - y_px) * k; };
+  Plot plot("Drop test: centre height and ballistic fits (" + r.source + ")", "time (ms)",
+            scaled ? "centre height above contact (mm)" : "centre height above contact (px)");
+  std::vector<double> t_used, h_used, t_other, h_other;
+  for (const auto& d : r.detections) {
+    if (!d.found) continue;
+    bool used = d.usable() && !(d.flags & (kFitOutlier | kInContact));
+    (used ? t_used : t_other).push_back(d.t_s * 1000);
+    (used ? h_used : h_other).push_back(height(d.y_px));
+  }
+  plot.points(t_used, h_used, palette(1), "detections used in fits", {}, 2);
+  plot.points(t_other, h_other, palette(7), "excluded (contact, plate, outlier)", {}, 2);
+  for (size_t s = 0; s < r.analysis.segments.size(); ++s) {
+    const auto& fit = r.analysis.segments[s].fit;
+    if (!fit) continue;
+    double t0 = fit->t_first, t1 = fit->t_last;
+    for (const auto& b : r.bounces) {
+      if (!b.measured) continue;
+      if (b.index == static_cast<int>(s) + 1) t1 = std::max(t1, b.t_impact_s);  // bounce after this flight
+      if (b.index == static_cast<int>(s)) t0 = std::min(t0, b.t_impact_s + b.contact_duration_s);
+    }
+    std::vector<double> tx, hy;
+    for (int i = 0; i <= 100; ++i) {
+      double t = t0 + (t1 - t0) * i / 100.0;
+      tx.push_back(t * 1000);
+      hy.push_back(height(fit->y(t)));
+    }
+    plot.line(tx, hy, palette(0), s == 0 ? "ballistic fit per flight" : "");
+  }
+  for (const auto& b : r.bounces)
+    if (b.measured) plot.vertical_line(b.t_impact_s * 1000, palette(3));
+  plot.save_png(path);
+}
+}  // namespace
+
+void write_track_outputs(const TrackResult& r, const fs::path& out) {
+  ensure_directory(out);
+  write_trajectory_csv(r, out / "trajectory.csv");
+  write_bounces_csv(r, out / "bounces.csv");
+  write_file_atomic(out / "summary.json", summary_json(r).dump(2) + "\n");
+  write_plot(r, out / "trajectory.png");
+}
+
+std::string bounce_table(const TrackResult& r) {
+  std::string s;
+  char line[256];
+  std::snprintf(line, sizeof line, "%s: %zu frames at %g fps, scale %s mm/px (%s)\n", r.source.c_str(), r.frames_read,
+                r.fps, format_sig(r.scale.used_mm_per_px, 5).c_str(), r.scale.used_from.c_str());
+  s += line;
+  if (r.scale.gravity_mm_per_px) {
+    std::snprintf(line, sizeof line, "  gravity-implied scale %s +- %s mm/px\n",
+                  format_sig(*r.scale.gravity_mm_per_px, 5).c_str(),
+                  format_sig(r.scale.gravity_std_mm_per_px.value_or(0), 2).c_str());
+    s += line;
+  }
+  if (r.scale.diameter_mm_per_px) {
+    std::snprintf(line, sizeof line, "  diameter-implied scale %s mm/px\n",
+                  format_sig(*r.scale.diameter_mm_per_px, 5).c_str());
+    s += line;
+  }
+  s += " bounce  t_impact_s  v_impact_mps  v_rebound_mps     cor   cor_std  frames  flags\n";
+  for (const auto& b : r.bounces) {
+    std::snprintf(line, sizeof line, " %6d  %10.5f  %12.4f  %13.4f  %6.4f  %8.5f  %3d/%-3d %s\n", b.index, b.t_impact_s,
+                  b.v_impact_mps, b.v_rebound_mps, b.cor, b.cor_std, b.frames_before, b.frames_after, b.flags.c_str());
+    s += line;
+  }
+  for (const auto& w : r.warnings) s += "  warning: " + w + "\n";
+  return s;
+}
+
+}  // namespace cor::tracker

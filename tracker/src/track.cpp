@@ -1,0 +1,382 @@
+#include "cor/tracker/track.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <thread>
+
+#include "cor/common/error.hpp"
+#include "cor/common/strings.hpp"
+
+namespace cor::tracker {
+
+TrackOptions TrackOptions::thesis_mode(TrackOptions base) {
+  base.detect.mode = DetectionMode::thesis;
+  base.detect.fill_holes = false;
+  base.detect.compensate_flicker = false;
+  base.velocity = VelocityMethod::finite_difference;
+  base.search_window = false;
+  return base;
+}
+
+namespace {
+
+// Decodes frames ahead of the detection on worker threads, in a ring of `depth` slots, so that
+// decoding (the slow part for PNG/TIFF) overlaps with processing. Frames are taken in order.
+class FramePrefetcher {
+ public:
+  struct Item {
+    cv::Mat image;
+    std::string error;
+  };
+
+  FramePrefetcher(const FrameSource& source, size_t depth, int threads)
+      : source_(source), slots_(std::max<size_t>(depth, 1)) {
+    for (int t = 0; t < threads; ++t) workers_.emplace_back([this] { work(); });
+  }
+  ~FramePrefetcher() {
+    {
+      std::lock_guard lock(mutex_);
+      stop_ = true;
+    }
+    changed_.notify_all();
+    for (auto& w : workers_) w.join();
+  }
+
+  Item take(size_t i) {
+    if (workers_.empty()) return decode(i);
+    std::unique_lock lock(mutex_);
+    Slot& slot = slots_[i % slots_.size()];
+    changed_.wait(lock, [&] { return slot.ready && slot.index == i; });
+    Item item = std::move(slot.item);
+    slot.ready = false;
+    consumed_ = i + 1;
+    changed_.notify_all();
+    return item;
+  }
+
+ private:
+  struct Slot {
+    size_t index = 0;
+    bool ready = false;
+    Item item;
+  };
+
+  Item decode(size_t i) const {
+    try {
+      return {source_.read(i), {}};
+    } catch (const std::exception& e) {
+      return {cv::Mat(), e.what()};
+    }
+  }
+
+  void work() {
+    while (true) {
+      size_t i;
+      {
+        std::unique_lock lock(mutex_);
+        changed_.wait(lock, [&] { return stop_ || (next_ < source_.size() && next_ < consumed_ + slots_.size()); });
+        if (stop_) return;
+        i = next_++;
+      }
+      Item item = decode(i);
+      {
+        std::lock_guard lock(mutex_);
+        Slot& slot = slots_[i % slots_.size()];
+        slot.index = i;
+        slot.item = std::move(item);
+        slot.ready = true;
+      }
+      changed_.notify_all();
+    }
+  }
+
+  const FrameSource& source_;
+  std::vector<Slot> slots_;
+  std::vector<std::thread> workers_;
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  size_t next_ = 0, consumed_ = 0;
+  bool stop_ = false;
+};
+
+cv::Mat median_background(const FrameSource& source, int count) {
+  const size_t n = std::min<size_t>(std::max(3, count), source.size());
+  std::vector<cv::Mat> stack;
+  for (size_t k = 0; k < n; ++k) {
+    size_t i = n > 1 ? k * (source.size() - 1) / (n - 1) : 0;
+    try {
+      stack.push_back(to_float_grey(source.read(i), source.full_scale()));
+    } catch (const Error&) {
+      continue;  // an unreadable frame is reported when it is tracked
+    }
+    if (stack.back().size() != stack.front().size()) stack.pop_back();
+  }
+  if (stack.empty()) throw Error(source.description() + ": no readable frame for the median background");
+  cv::Mat out(stack.front().size(), CV_32F);
+  std::vector<float> values(stack.size());
+  for (int y = 0; y < out.rows; ++y) {
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < out.cols; ++x) {
+      for (size_t k = 0; k < stack.size(); ++k) values[k] = stack[k].ptr<float>(y)[x];
+      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+      o[x] = values[values.size() / 2];
+    }
+  }
+  return out;
+}
+
+cv::Mat build_background(const FrameSource& source, const TrackOptions& options) {
+  switch (options.background) {
+    case BackgroundKind::first_frame:
+      return to_float_grey(source.read(0), source.full_scale());
+    case BackgroundKind::median:
+      return median_background(source, options.median_frames);
+    case BackgroundKind::file: {
+      cv::Mat image = cv::imread(options.background_file.string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+      image = to_single_channel(image, options.background_file.string());
+      return to_float_grey(image, image.depth() == CV_16U ? 65535.0 : 255.0);
+    }
+  }
+  throw Error("internal: unknown background kind");
+}
+
+// The window to search in the next frame: around the position extrapolated from the last two
+// detections, wide enough for a reversal at a bounce.
+struct WindowPredictor {
+  std::optional<Detection> last, before_last;
+
+  void observe(const Detection& d) {
+    if (!d.found) return;
+    before_last = last;
+    last = d;
+  }
+  std::optional<std::pair<cv::Rect, cv::Point2d>> predict(double t, double fps) const {
+    if (!last || !before_last) return std::nullopt;
+    double dt_prev = last->t_s - before_last->t_s, dt = t - last->t_s;
+    if (dt_prev <= 0 || dt > 3.0 / fps) return std::nullopt;
+    double vx = (last->x_px - before_last->x_px) / dt_prev, vy = (last->y_px - before_last->y_px) / dt_prev;
+    cv::Point2d centre(last->x_px + vx * dt, last->y_px + vy * dt);
+    double half_w = 0.6 * last->diameter_px + 2 * std::abs(vx) * dt + 12;
+    double half_h = (last->bottom_px - last->y_px) + 2 * std::abs(vy) * dt + 12;
+    cv::Rect box(static_cast<int>(centre.x - half_w), static_cast<int>(centre.y - half_h),
+                 static_cast<int>(2 * half_w), static_cast<int>(2 * half_h));
+    return std::make_pair(box, centre);
+  }
+};
+
+std::optional<double> median_diameter(const std::vector<Detection>& dets) {
+  std::vector<double> d;
+  for (const auto& det : dets)
+    if (det.usable()) d.push_back(det.diameter_px);
+  if (d.empty()) return std::nullopt;
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return d[d.size() / 2];
+}
+
+void gravity_scale(const TrajectoryAnalysis& analysis, double g, ScaleEstimate& scale) {
+  double sw = 0, s = 0;
+  for (const auto& seg : analysis.segments) {
+    if (!seg.fit || seg.fit->accel_fixed || seg.fit->points < 8) continue;
+    double a = seg.fit->p[2], a_std = std::sqrt(seg.fit->cov(2, 2));
+    if (!(a > 0) || !(a_std > 0)) continue;
+    double mm = g / a * 1000, mm_std = mm * a_std / a;
+    sw += 1 / (mm_std * mm_std);
+    s += mm / (mm_std * mm_std);
+  }
+  if (sw > 0) {
+    scale.gravity_mm_per_px = s / sw;
+    scale.gravity_std_mm_per_px = 1 / std::sqrt(sw);
+  }
+}
+
+ScaleEstimate choose_scale(const TrackOptions& options, std::optional<double> diameter_px) {
+  ScaleEstimate scale;
+  scale.given_mm_per_px = options.mm_per_px;
+  if (options.diameter_mm && diameter_px && *diameter_px > 0)
+    scale.diameter_mm_per_px = *options.diameter_mm / *diameter_px;
+  return scale;
+}
+
+void settle_scale(ScaleEstimate& scale, ScaleFrom from) {
+  auto use = [&](const std::optional<double>& value, const char* name) {
+    if (!value) return false;
+    scale.used_mm_per_px = *value;
+    scale.used_from = name;
+    return true;
+  };
+  switch (from) {
+    case ScaleFrom::given:
+      if (!use(scale.given_mm_per_px, "given")) throw UsageError("--scale-from given needs --mm-per-px");
+      return;
+    case ScaleFrom::diameter:
+      if (!use(scale.diameter_mm_per_px, "diameter"))
+        throw Error("--scale-from diameter: needs --diameter-mm and a measured particle");
+      return;
+    case ScaleFrom::gravity:
+      if (!use(scale.gravity_mm_per_px, "gravity"))
+        throw Error("--scale-from gravity: no free flight long enough to measure gravity");
+      return;
+    case ScaleFrom::automatic:
+      if (use(scale.given_mm_per_px, "given") || use(scale.diameter_mm_per_px, "diameter") ||
+          use(scale.gravity_mm_per_px, "gravity"))
+        return;
+      scale.used_mm_per_px = 0;
+      scale.used_from = "none";
+  }
+}
+
+Bounce to_si(const BounceMeasurement& m, double mm_per_px) {
+  const double k = mm_per_px > 0 ? mm_per_px / 1000 : 1.0;  // px/s when no scale is known
+  Bounce b;
+  b.index = m.index;
+  b.measured = m.measured;
+  b.flags = m.flags;
+  b.t_impact_s = m.t_impact_s;
+  b.contact_duration_s = m.contact_duration_s;
+  const double nan = std::nan("");
+  b.v_impact_mps = m.measured ? m.v_impact_px_s * k : nan;
+  b.v_rebound_mps = m.measured ? m.v_rebound_px_s * k : nan;
+  b.v_impact_std_mps = m.measured ? m.v_impact_std_px_s * k : nan;
+  b.v_rebound_std_mps = m.measured ? m.v_rebound_std_px_s * k : nan;
+  b.cor = m.measured ? m.cor : nan;
+  b.cor_std = m.measured ? m.cor_std : nan;
+  b.vx_impact_mps = m.measured ? m.vx_impact_px_s * k : nan;
+  b.vx_rebound_mps = m.measured ? m.vx_rebound_px_s * k : nan;
+  b.impact_angle_deg = m.measured ? std::atan2(std::abs(m.vx_impact_px_s), m.v_impact_px_s) * 180 / M_PI : nan;
+  b.rebound_angle_deg = m.measured ? std::atan2(std::abs(m.vx_rebound_px_s), m.v_rebound_px_s) * 180 / M_PI : nan;
+  b.frames_before = m.frames_before;
+  b.frames_after = m.frames_after;
+  return b;
+}
+
+nlohmann::json settings_json(const TrackOptions& o, double fps) {
+  auto opt = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); };
+  const char* backgrounds[] = {"first_frame", "median", "file"};
+  const char* scales[] = {"auto", "given", "diameter", "gravity"};
+  return {{"fps", fps},
+          {"mode", o.detect.mode == DetectionMode::thesis ? "thesis" : "subtract"},
+          {"velocity", o.velocity == VelocityMethod::ballistic_fit ? "ballistic_fit" : "finite_difference"},
+          {"background", backgrounds[static_cast<int>(o.background)]},
+          {"median_frames", o.median_frames},
+          {"background_file", o.background_file.string()},
+          {"threshold", opt(o.detect.threshold)},
+          {"min_area_px", o.detect.min_area_px},
+          {"min_circularity", o.detect.min_circularity},
+          {"fill_holes", o.detect.fill_holes},
+          {"compensate_flicker", o.detect.compensate_flicker},
+          {"plate_y_px", opt(o.detect.plate_y_px)},
+          {"mm_per_px", opt(o.mm_per_px)},
+          {"diameter_mm", opt(o.diameter_mm)},
+          {"scale_from", scales[static_cast<int>(o.scale_from)]},
+          {"accel", o.accel_fixed_to_g ? "g" : "free"},
+          {"gravity_mps2", o.gravity_mps2},
+          {"min_fit_points", o.min_fit_points},
+          {"search_window", o.search_window}};
+}
+
+void add_scale_warnings(TrackResult& r) {
+  const auto& s = r.scale;
+  auto compare = [&](const std::optional<double>& a, const char* an, const std::optional<double>& b, const char* bn) {
+    if (!a || !b) return;
+    double rel = (*a - *b) / *b;
+    if (std::abs(rel) > 0.02)
+      r.warnings.push_back(std::string("the ") + an + " scale differs from the " + bn + " scale by " +
+                           format_sig(100 * rel, 3) + "%");
+  };
+  compare(s.diameter_mm_per_px, "diameter", s.given_mm_per_px, "given");
+  compare(s.gravity_mm_per_px, "gravity", s.given_mm_per_px ? s.given_mm_per_px : s.diameter_mm_per_px,
+          s.given_mm_per_px ? "given" : "diameter");
+}
+}  // namespace
+
+TrackResult track(const FrameSource& source, const TrackOptions& options) {
+  const auto started = std::chrono::steady_clock::now();
+  TrackResult r;
+  r.source = source.description();
+  if (options.fps) {
+    r.fps = *options.fps;
+  } else if (source.fps()) {
+    r.fps = *source.fps();
+  } else {
+    throw UsageError(source.description() + ": the frame rate is not known: give --fps");
+  }
+  if (!(r.fps > 0) || !std::isfinite(r.fps)) throw UsageError("--fps must be > 0");
+  if (options.mm_per_px && !(*options.mm_per_px > 0)) throw UsageError("--mm-per-px must be > 0");
+  if (options.diameter_mm && !(*options.diameter_mm > 0)) throw UsageError("--diameter-mm must be > 0");
+  if (options.min_fit_points < 4) throw UsageError("--min-fit-points must be at least 4");
+  r.settings = settings_json(options, r.fps);
+
+  Detector detector(build_background(source, options), options.detect);
+  r.plate_y_px = detector.plate_y();
+  if (!r.plate_y_px) r.warnings.push_back("no plate edge found in the reference frame: nothing masked");
+  const cv::Size frame_size = detector.background().size();
+
+  FramePrefetcher prefetch(source, 8, options.decode_threads);
+  WindowPredictor predictor;
+  size_t unreadable = 0, second = 0;
+  for (size_t i = 0; i < source.size(); ++i) {
+    auto item = prefetch.take(i);
+    Detection d;
+    const long number = source.frame_number(i);
+    if (item.error.empty() && item.image.size() != frame_size)
+      item.error = source.describe(i) + ": frame size " + std::to_string(item.image.cols) + "x" +
+                   std::to_string(item.image.rows) + " differs from the reference's " +
+                   std::to_string(frame_size.width) + "x" + std::to_string(frame_size.height);
+    if (!item.error.empty()) {
+      d.flags = kUnreadable;
+      if (++unreadable <= 10) r.warnings.push_back("skipped: " + item.error);
+    } else {
+      cv::Mat frame = to_float_grey(item.image, source.full_scale());
+      auto prediction = options.search_window ? predictor.predict(number / r.fps, r.fps) : std::nullopt;
+      if (prediction) d = detector.detect(frame, prediction->first, prediction->second);
+      if (!prediction || !d.found || d.cut_by_window)
+        d = detector.detect(frame, std::nullopt, prediction ? std::optional(prediction->second) : std::nullopt);
+      second += (d.flags & kSecondParticle) != 0;
+    }
+    d.frame = number;
+    d.t_s = number / r.fps;
+    predictor.observe(d);
+    r.detections.push_back(d);
+    ++r.frames_read;
+    if (options.progress) options.progress(i + 1, source.size());
+  }
+  if (unreadable > 10) r.warnings.push_back(std::to_string(unreadable) + " frames skipped in all");
+  if (second) r.warnings.push_back(std::to_string(second) + " frames show a second particle-sized blob; the one "
+                                   "nearest the track was taken");
+  if (std::none_of(r.detections.begin(), r.detections.end(), [](const Detection& d) { return d.found; }))
+    throw Error(source.description() + ": no particle found in any of " + std::to_string(source.size()) +
+                " frames (is the reference frame blank, and the particle darker or brighter than it?)");
+
+  r.scale = choose_scale(options, median_diameter(r.detections));
+  AnalysisOptions analysis;
+  analysis.min_fit_points = options.min_fit_points;
+  analysis.plate_y_px = r.plate_y_px;
+  if (options.accel_fixed_to_g) {
+    auto known = r.scale.given_mm_per_px ? r.scale.given_mm_per_px : r.scale.diameter_mm_per_px;
+    if (!known) throw UsageError("--accel g needs the scale (--mm-per-px or --diameter-mm)");
+    analysis.fixed_accel_px_s2 = options.gravity_mps2 / (*known / 1000);
+  }
+  std::vector<BounceMeasurement> measured;
+  if (options.velocity == VelocityMethod::ballistic_fit) {
+    r.analysis = analyse_trajectory(r.detections, analysis);
+    measured = r.analysis.bounces;
+    gravity_scale(r.analysis, options.gravity_mps2, r.scale);
+  } else {
+    measured = finite_difference_bounces(r.detections, analysis);
+    r.analysis.diameter_px = median_diameter(r.detections);
+  }
+  r.warnings.insert(r.warnings.end(), r.analysis.warnings.begin(), r.analysis.warnings.end());
+  settle_scale(r.scale, options.scale_from);
+  if (r.scale.used_from == "none")
+    r.warnings.push_back("no scale known: speeds are in px/s (give --mm-per-px or --diameter-mm)");
+  add_scale_warnings(r);
+  for (const auto& m : measured) r.bounces.push_back(to_si(m, r.scale.used_mm_per_px));
+  r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  return r;
+}
+
+}  // namespace cor::tracker
