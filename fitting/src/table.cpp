@@ -29,12 +29,6 @@ Band thesis_band(double lo, double hi, std::array<double, 9> c1_and_c3_to_c10) {
   return band;
 }
 
-// Built by append: GCC 12 flags `"C" + std::to_string(n)` with a false -Wrestrict.
-std::string coefficient_name(size_t index) {
-  std::string name = "C";
-  name += std::to_string(index + 1);
-  return name;
-}
 
 nlohmann::json range_json(const std::optional<Range>& r) {
   if (!r) return nullptr;
@@ -69,7 +63,7 @@ std::optional<Range> optional_range(const nlohmann::json& obj, const std::string
 nlohmann::json band_json(const Band& band) {
   nlohmann::json j = {{"E_star_lo_GPa", band.E_star_lo_GPa}, {"E_star_hi_GPa", band.E_star_hi_GPa}};
   for (size_t k = 0; k < band.C.size(); ++k)
-    if (k != 1) j[coefficient_name(k)] = band.C[k];
+    if (k != 1) j[coefficient_name(static_cast<int>(k) + 1)] = band.C[k];
   j["fitted_v_mps"] = range_json(band.fitted_v_mps);
   j["fitted_E_star_GPa"] = range_json(band.fitted_E_star_GPa);
   j["fit"] = band.fit;
@@ -80,7 +74,7 @@ Band band_from_json(const nlohmann::json& j, const std::string& where) {
   Band band;
   band.E_star_lo_GPa = number(j, "E_star_lo_GPa", where);
   band.E_star_hi_GPa = number(j, "E_star_hi_GPa", where);
-  for (size_t k = 0; k < band.C.size(); ++k) band.C[k] = k == 1 ? kNaN : number(j, coefficient_name(k), where);
+  for (size_t k = 0; k < band.C.size(); ++k) band.C[k] = k == 1 ? kNaN : number(j, coefficient_name(static_cast<int>(k) + 1), where);
   band.fitted_v_mps = optional_range(j, "fitted_v_mps", where);
   band.fitted_E_star_GPa = optional_range(j, "fitted_E_star_GPa", where);
   if (auto fit = j.find("fit"); fit != j.end()) band.fit = *fit;
@@ -109,7 +103,7 @@ void validate_band(const Band& b, const std::string& where) {
   if (!(b.E_star_lo_GPa >= 0 && b.E_star_lo_GPa < b.E_star_hi_GPa))
     throw Error(where + ": need 0 <= E_star_lo_GPa < E_star_hi_GPa");
   for (size_t k = 0; k < b.C.size(); ++k)
-    if (k != 1 && !std::isfinite(b.C[k])) throw Error(where + ": " + coefficient_name(k) + " is not finite");
+    if (k != 1 && !std::isfinite(b.C[k])) throw Error(where + ": " + coefficient_name(static_cast<int>(k) + 1) + " is not finite");
   if (!(b.c(1) > 0 && b.c(1) <= 1)) throw Error(where + ": C1 must be in (0, 1]");
   if (!(b.c(3) > 0)) throw Error(where + ": C3 must be > 0");
   if (!(b.c(4) > 0)) throw Error(where + ": C4 must be > 0");
@@ -120,6 +114,13 @@ void validate_band(const Band& b, const std::string& where) {
 }
 
 }  // namespace
+
+// Built by append: GCC 12 flags `"C" + std::to_string(k)` with a false -Wrestrict.
+std::string coefficient_name(int k) {
+  std::string name = "C";
+  name += std::to_string(k);
+  return name;
+}
 
 double Band::C2_star(double E_star_GPa) const {
   return (c(5) * std::log(c(6) * E_star_GPa) + c(7)) / (std::pow(c(8), c(9)) + c(10));

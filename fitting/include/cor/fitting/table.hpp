@@ -23,6 +23,9 @@ struct Range {
 inline constexpr double kDefaultEMin = 0.05;
 inline constexpr double kDefaultEMax = 0.99;
 
+// "C1" ... "C10".
+std::string coefficient_name(int k);
+
 struct Band {
   double E_star_lo_GPa = 0, E_star_hi_GPa = 0;  // lower edge exclusive, upper inclusive
   // C[0] = C1 ... C[9] = C10. C[1] is NaN: C2 is not a coefficient, C2*(E*) is derived by Eq. 65.

@@ -1,0 +1,116 @@
+#pragma once
+// `cor fit`: the law's coefficients from a bounce dataset, with Ceres Solver.
+//   1. per pair (particle, plate, E*, temperature): the logistic e0(v) in C1, C2*, C3, C4, bounded and
+//      weighted by cor_std; refused with a reason when the pair has too few points or too narrow speeds;
+//   2. per E* band, on the room-temperature rows: C3, C4 shared by the band's pairs and C2*(E*) by Eq. 65;
+//      of C5..C10 only two combinations are identifiable (C2* is linear in ln E*), so C6, C8, C9, C10 are
+//      held at the prior table's values and C5, C7 fitted (C5 too is held when the band has one E*);
+//   3. per particle material: A1, A2 of Eq. 67 on all its rows against the fitted room-temperature e0;
+//   4. standard errors from the Ceres covariance, percentile bootstrap intervals, goodness of fit,
+//      leave-one-pair-out cross-validation per band, and Thornton's model on the same rows.
+#include <cstdint>
+#include <limits>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cor/fitting/dataset.hpp"
+#include "cor/fitting/law.hpp"
+
+namespace cor::fitting {
+
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+enum class LossKind { none, huber, cauchy, soft_l1 };
+LossKind parse_loss(const std::string& name);  // throws cor::UsageError
+const char* loss_name(LossKind loss);
+
+struct FitOptions {
+  LossKind loss = LossKind::none;
+  double loss_scale = 2.0;       // in units of cor_std: residuals beyond it are down-weighted
+  bool free_c1 = false;          // default: C1 held at the prior's (1 in every thesis band)
+  size_t min_points = 6;         // per pair fit
+  size_t min_distinct_speeds = 4;
+  double min_speed_ratio = 1.5;  // v_max / v_min of a pair, below it the logistic is not identifiable
+  size_t bootstrap = 1000;
+  std::uint64_t seed = 1;
+  unsigned threads = 2;
+  double room_temperature_K = 303.15, room_tolerance_K = 10;  // rows within it (or without T) are "room"
+  std::vector<double> band_edges_GPa;  // empty: the prior table's edges
+  bool cross_validate = true;
+};
+
+// One fitted (or held) parameter.
+struct Estimate {
+  std::string name;
+  double value = kNaN;
+  double standard_error = kNaN;  // Ceres covariance, scaled by sqrt(chi^2/dof)
+  double ci_lo = kNaN, ci_hi = kNaN;  // bootstrap 2.5 % / 97.5 % percentiles
+  bool fixed = false;
+  std::string note;  // why it is fixed, or "at bound"
+};
+
+struct Goodness {
+  size_t n = 0;
+  double rmse = kNaN, r2 = kNaN, chi2_per_dof = kNaN, bias = kNaN;  // bias: mean(observed - model)
+};
+
+struct PairReport {
+  std::string particle, plate;
+  double E_star_GPa = 0;
+  std::optional<double> temperature_K;  // empty: room temperature
+  int band = -1;
+  size_t n = 0;
+  Range v_mps;
+  bool fitted = false;
+  std::string refusal;              // why the pair's own logistic was not fitted
+  std::vector<Estimate> logistic;   // C1, C2*, C3, C4 of the pair's own fit
+  Goodness own_fit, band_law, thornton;
+  double thornton_v_yield_mps = kNaN;
+  double cv_rmse = kNaN;            // band refitted without this pair, predicting it
+};
+
+struct BandReport {
+  int index = 0;
+  std::string status;  // "fitted", or why not
+  std::vector<Estimate> coefficients;  // C1, C3..C10 (C2 is derived)
+  Goodness fit;
+  size_t pairs = 0;
+  std::optional<Range> v_mps, E_star_GPa;
+  double cv_rmse = kNaN;
+  size_t bootstrap_failures = 0;
+};
+
+struct TemperatureReport {
+  std::string material;
+  std::string status;
+  std::vector<Estimate> coefficients;  // A1, A2, T_melt_K (fixed)
+  Goodness fit;
+  std::optional<Range> T_K;
+  size_t bootstrap_failures = 0;
+};
+
+struct PointResult {
+  const Observation* row = nullptr;
+  int band = -1;
+  double e_model = kNaN;     // fitted law, unclamped (what was fitted)
+  double e_thornton = kNaN;  // NaN when a material or the diameter is unknown
+};
+
+struct FitResult {
+  CoefficientTable table;
+  std::vector<PairReport> pairs;
+  std::vector<BandReport> bands;
+  std::vector<TemperatureReport> temperature;
+  std::vector<PointResult> points;
+  Goodness overall, overall_thornton;
+  size_t bootstrap_resamples = 0;
+  double seconds = 0;
+};
+
+// Fits `data` starting from (and keeping what cannot be fitted of) `prior`. Never throws for data that
+// merely cannot be fitted: those parts carry a status/refusal. Throws cor::Error when nothing is usable.
+FitResult fit_dataset(const Dataset& data, const CoefficientTable& prior, const MaterialDatabase& materials,
+                      const FitOptions& options);
+
+}  // namespace cor::fitting

@@ -1,0 +1,172 @@
+// The band and material fits on their own (no bookkeeping): what the full fit, the cross-validation
+// and the bootstrap all call.
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "fit_parts.hpp"
+
+namespace cor::fitting::detail {
+
+namespace {
+
+double median(std::vector<double> x) {
+  std::nth_element(x.begin(), x.begin() + static_cast<long>(x.size() / 2), x.end());
+  return x[x.size() / 2];
+}
+
+double denominator(const Band& b) { return std::pow(b.c(8), b.c(9)) + b.c(10); }
+
+LogisticParams start_from(const Band& b, double E_lo, double E_hi) {
+  const double c1 = b.c(1);
+  return {c1, b.c(3), b.c(4), std::clamp(b.C2_star(E_lo) / c1, 0.0, 1.0), std::clamp(b.C2_star(E_hi) / c1, 0.0, 1.0)};
+}
+
+struct Design {
+  std::vector<LogisticPoint> points;
+  double E_lo, E_hi;
+  bool two;
+  size_t distinct_speeds;
+  double v_lo, v_hi;
+};
+
+Design design_of(const std::vector<const PairRows*>& pairs) {
+  Design d{{}, INFINITY, -INFINITY, false, 0, INFINITY, -INFINITY};
+  for (const auto* pair : pairs) d.E_lo = std::min(d.E_lo, pair->E_star_GPa), d.E_hi = std::max(d.E_hi, pair->E_star_GPa);
+  d.two = d.E_hi > d.E_lo * (1 + 1e-9);
+  std::set<double> speeds;
+  for (const auto* pair : pairs) {
+    const double t = d.two ? (std::log(pair->E_star_GPa) - std::log(d.E_lo)) / (std::log(d.E_hi) - std::log(d.E_lo)) : 0;
+    for (const auto* o : pair->rows) {
+      d.points.push_back({o->v_impact_mps, o->cor, o->cor_std, t});
+      speeds.insert(o->v_impact_mps);
+      d.v_lo = std::min(d.v_lo, o->v_impact_mps), d.v_hi = std::max(d.v_hi, o->v_impact_mps);
+    }
+  }
+  d.distinct_speeds = speeds.size();
+  return d;
+}
+
+}  // namespace
+
+// The solver's parameters back to the table's form: C2*(E*) = a ln E* + b through the two anchors,
+// then C5 = a D and C7 = b D - C5 ln C6 with C6 and D = C8^C9 + C10 held at the prior's values.
+Band to_table_form(const std::vector<double>& p, const Band& prior, double E_lo, double E_hi, bool two) {
+  Band band = prior;
+  band.C[0] = p[kC1];
+  band.C[2] = p[kC3];
+  band.C[3] = p[kC4];
+  const double D = denominator(prior);
+  const double c2_lo = p[kC1] * p[kFLo];
+  if (two) {
+    const double a = p[kC1] * (p[kFHi] - p[kFLo]) / (std::log(E_hi) - std::log(E_lo));
+    const double b = c2_lo - a * std::log(E_lo);
+    band.C[4] = a * D;
+    band.C[6] = b * D - band.C[4] * std::log(band.c(6));
+  } else {
+    band.C[6] = c2_lo * D - band.c(5) * std::log(band.c(6) * E_lo);
+  }
+  return band;
+}
+
+std::array<double, 5> band_fitted_coefficients(const Band& band) {
+  return {band.c(1), band.c(3), band.c(4), band.c(5), band.c(7)};
+}
+
+BandFit fit_band(const std::vector<const PairRows*>& pairs, const Band& prior, const FitOptions& options,
+                 const BandFit* start, bool want_covariance) {
+  BandFit out;
+  if (pairs.empty()) return out;
+  const Design d = design_of(pairs);
+  out.E_lo = d.E_lo, out.E_hi = d.E_hi;
+  out.setup = {options.free_c1, d.two, true, options.loss, options.loss_scale};
+  // Too few distinct speeds or too narrow a range cannot separate C3 from C4 from C2*: hold the shape.
+  out.setup.free_shape = d.distinct_speeds >= options.min_distinct_speeds && d.v_hi >= options.min_speed_ratio * d.v_lo;
+  std::vector<LogisticParams> starts;
+  if (start && start->ok) {
+    LogisticParams s;
+    std::copy(start->solve.params.begin(), start->solve.params.end(), s.begin());
+    starts.push_back(s);
+  } else {
+    starts.push_back(start_from(prior, d.E_lo, d.E_hi));
+    // A second start in the middle of the data guards against the prior's shape being far off.
+    if (out.setup.free_shape) {
+      std::vector<double> v;
+      for (const auto& p : d.points) v.push_back(p.v);
+      LogisticParams mid = starts.front();
+      mid[kC3] = median(v), mid[kC4] = 2.0;
+      starts.push_back(mid);
+    }
+  }
+  for (const auto& s : starts) {
+    SolveResult r = fit_logistic(d.points, out.setup, s, false);
+    if (r.converged && (!out.ok || r.chi2 < out.solve.chi2)) out.solve = std::move(r), out.ok = true;
+  }
+  if (!out.ok) return out;
+  if (want_covariance) {
+    LogisticParams best;
+    std::copy(out.solve.params.begin(), out.solve.params.end(), best.begin());
+    out.solve = fit_logistic(d.points, out.setup, best, true);
+  }
+  out.band = to_table_form(out.solve.params, prior, d.E_lo, d.E_hi, d.two);
+  return out;
+}
+
+double row_temperature_K(const Observation& o, const FitOptions& options) {
+  return o.temperature_K.value_or(options.room_temperature_K);
+}
+
+SolveResult fit_material(const MaterialRows& m, const std::vector<Band>& bands, const FitOptions& options,
+                         const std::array<double, 2>& start, bool want_covariance) {
+  std::vector<TemperaturePoint> points;
+  points.reserve(m.rows.size());
+  for (size_t i = 0; i < m.rows.size(); ++i) {
+    const Observation& o = *m.rows[i];
+    const double e0 = bands[static_cast<size_t>(m.band_of_row[i])].e0(o.v_impact_mps, o.E_star_GPa);
+    points.push_back({std::log(row_temperature_K(o, options) / m.T_melt_K), e0, o.cor, o.cor_std});
+  }
+  return fit_temperature(points, options.loss, options.loss_scale, start, want_covariance);
+}
+
+Propagated propagate(const std::function<std::vector<double>(const std::vector<double>&)>& g, const SolveResult& s) {
+  Propagated out;
+  out.value = g(s.params);
+  const size_t k = s.params.size(), m = out.value.size();
+  out.standard_error.assign(m, std::nan(""));
+  size_t free_count = 0;
+  for (bool f : s.free) free_count += f;
+  if (!s.covariance_ok || s.n <= free_count) return out;
+  const double scale = s.chi2 / static_cast<double>(s.n - free_count);
+  std::vector<double> J(m * k, 0.0);
+  for (size_t j = 0; j < k; ++j) {
+    if (!s.free[j]) continue;
+    const double h = 1e-6 * std::max(1.0, std::abs(s.params[j]));
+    std::vector<double> up = s.params, down = s.params;
+    up[j] += h, down[j] -= h;
+    const auto gu = g(up), gd = g(down);
+    for (size_t i = 0; i < m; ++i) J[i * k + j] = (gu[i] - gd[i]) / (2 * h);
+  }
+  for (size_t i = 0; i < m; ++i) {
+    double var = 0;
+    for (size_t a = 0; a < k; ++a)
+      for (size_t b = 0; b < k; ++b)
+        if (s.free[a] && s.free[b]) var += J[i * k + a] * s.covariance[a * k + b] * J[i * k + b];
+    out.standard_error[i] = std::sqrt(std::max(0.0, var * scale));
+  }
+  return out;
+}
+
+std::array<double, 2> percentile_interval(std::vector<double> samples) {
+  std::erase_if(samples, [](double x) { return !std::isfinite(x); });
+  if (samples.empty()) return {std::nan(""), std::nan("")};
+  std::sort(samples.begin(), samples.end());
+  auto at = [&](double q) {
+    const double pos = q * static_cast<double>(samples.size() - 1);
+    const size_t i = static_cast<size_t>(pos);
+    const double frac = pos - static_cast<double>(i);
+    return i + 1 < samples.size() ? samples[i] * (1 - frac) + samples[i + 1] * frac : samples[i];
+  };
+  return {at(0.025), at(0.975)};
+}
+
+}  // namespace cor::fitting::detail

@@ -1,0 +1,76 @@
+#pragma once
+// Internal: the pieces of fit_dataset() shared by the full fit, the cross-validation and the bootstrap.
+#include <array>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "cor/fitting/fit.hpp"
+#include "solvers.hpp"
+
+namespace cor::fitting::detail {
+
+// The room-temperature rows of one material pair (one E*) inside a band.
+struct PairRows {
+  std::string particle, plate;
+  double E_star_GPa = 0;
+  std::vector<const Observation*> rows;
+};
+
+// The outcome of fitting one band's logistic on a set of pairs.
+struct BandFit {
+  Band band;             // the band's coefficients in the table's form (C1..C10)
+  SolveResult solve;     // in the solver's parameters (C1, C3, C4, f_lo, f_hi)
+  LogisticSetup setup;
+  double E_lo = 0, E_hi = 0;  // the C2* anchors
+  bool ok = false;
+};
+
+// C1, C3, C4, C5, C7: the coefficients a band fit determines (the rest are held).
+inline constexpr std::array<int, 5> kBandFreeCoefficients = {1, 3, 4, 5, 7};
+std::array<double, 5> band_fitted_coefficients(const Band& band);
+// The solver's parameters in the table's form, given the anchors E_lo, E_hi (two: E_hi > E_lo).
+Band to_table_form(const std::vector<double>& params, const Band& prior, double E_lo, double E_hi, bool two);
+
+BandFit fit_band(const std::vector<const PairRows*>& pairs, const Band& prior, const FitOptions& options,
+                 const BandFit* start, bool want_covariance);
+
+// One particle material's rows for Eq. 67, each with the band whose e0 applies.
+struct MaterialRows {
+  std::string material;
+  double T_melt_K = 0;
+  std::vector<const Observation*> rows;
+  std::vector<int> band_of_row;
+};
+
+SolveResult fit_material(const MaterialRows& m, const std::vector<Band>& bands, const FitOptions& options,
+                         const std::array<double, 2>& start, bool want_covariance);
+double row_temperature_K(const Observation& o, const FitOptions& options);
+
+// Values and standard errors of g(params) by the delta method (central differences), with the
+// covariance scaled by chi^2/dof; NaN errors when the covariance is unavailable.
+struct Propagated {
+  std::vector<double> value, standard_error;
+};
+Propagated propagate(const std::function<std::vector<double>(const std::vector<double>&)>& g, const SolveResult& s);
+
+// Percentile bootstrap: per resample, every band's pairs and every material's rows are resampled with
+// replacement within their groups and refitted from the full fit's solution.
+struct BootstrapInput {
+  std::vector<std::vector<const PairRows*>> band_pairs;  // per band, empty when not fitted
+  std::vector<BandFit> band_fits;                        // the full fit's, as start points
+  std::vector<Band> table_bands;
+  std::vector<MaterialRows> materials;
+  std::vector<std::array<double, 2>> material_start;
+};
+struct BootstrapOutput {
+  std::vector<std::vector<std::array<double, 5>>> band_samples;  // [band][resample]
+  std::vector<std::vector<std::array<double, 2>>> material_samples;
+  std::vector<size_t> band_failures, material_failures;
+};
+BootstrapOutput run_bootstrap(const BootstrapInput& in, const FitOptions& options);
+
+// 2.5 % and 97.5 % percentiles (NaN for no samples).
+std::array<double, 2> percentile_interval(std::vector<double> samples);
+
+}  // namespace cor::fitting::detail
