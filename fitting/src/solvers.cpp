@@ -52,6 +52,15 @@ struct TemperatureResidual {
   }
 };
 
+struct TemperatureResiduals {
+  const std::vector<TemperaturePoint>* points;
+  template <typename T>
+  bool operator()(const T* a1, const T* a2, T* residual) const {
+    for (size_t i = 0; i < points->size(); ++i) TemperatureResidual{(*points)[i]}(a1, a2, residual + i);
+    return true;
+  }
+};
+
 ceres::LossFunction* make_loss(LossKind loss, double scale) {
   switch (loss) {
     case LossKind::none: return nullptr;
@@ -153,10 +162,15 @@ SolveResult fit_temperature(const std::vector<TemperaturePoint>& points, LossKin
   out.free = {true, true};
   double* x = out.params.data();
   ceres::Problem problem;
-  ceres::LossFunction* loss = make_loss(loss_kind, loss_scale);
-  for (const auto& p : points)
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<TemperatureResidual, 1, 1, 1>(new TemperatureResidual{p}),
-                             loss, x + kA1, x + kA2);
+  if (loss_kind == LossKind::none) {  // one block, as for the logistic
+    using Block = ceres::AutoDiffCostFunction<TemperatureResiduals, ceres::DYNAMIC, 1, 1>;
+    problem.AddResidualBlock(new Block(new TemperatureResiduals{&points}, static_cast<int>(points.size())), nullptr, x + kA1, x + kA2);
+  } else {
+    ceres::LossFunction* loss = make_loss(loss_kind, loss_scale);
+    for (const auto& p : points)
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<TemperatureResidual, 1, 1, 1>(new TemperatureResidual{p}),
+                               loss, x + kA1, x + kA2);
+  }
   solve_and_measure(problem, out.params, out.free, want_covariance, out);
   return out;
 }
