@@ -43,7 +43,8 @@ TEST(Law, Eq65And64ByHandBand2) {
 }
 
 TEST(Law, Band3WithC9ZeroByHand) {
-  const Band& band = CoefficientTable::thesis_default().bands[2];
+  const CoefficientTable table = CoefficientTable::thesis_default();
+  const Band& band = table.bands[2];
   // C8^0 = 1: C2* = (0.004 ln(42.6) + 0.103) / (1 + 1.928) = (0.004 * 3.751854 + 0.103) / 2.928 = 0.0403031
   EXPECT_NEAR(band.C2_star(100.0), 0.0403031, 1e-6);
   // e0(2.5) = 0.9596969 / (1 + (2.5/14.324)^0.347) + 0.0403031 = 0.9596969 / 1.545714 + 0.0403031 = 0.661196
