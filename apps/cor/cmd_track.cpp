@@ -11,7 +11,7 @@ struct TrackArgs {
   std::string source, out;
   cor::tracker::TrackOptions options;
   double fps = 0, mm_per_px = 0, diameter_mm = 0, plate_y = -1;
-  std::string threshold = "otsu", background = "first", mode = "subtract", scale_from = "auto", accel = "free";
+  std::string threshold = "otsu", background = "auto", mode = "subtract", scale_from = "auto", accel = "free";
   bool no_window = false, quiet = false;
 };
 
@@ -36,7 +36,9 @@ cor::tracker::TrackOptions resolve(TrackArgs& a) {
   if (a.background.rfind("median", 0) == 0) {
     o.background = BackgroundKind::median;
     if (a.background.size() > 7 && a.background[6] == ':') o.median_frames = std::stoi(a.background.substr(7));
-  } else if (a.background != "first") {
+  } else if (a.background == "first") {
+    o.background = BackgroundKind::first_frame;
+  } else if (a.background != "auto") {
     o.background = BackgroundKind::file;
     o.background_file = a.background;
   }
@@ -81,7 +83,7 @@ void register_track(CLI::App& app) {
                   "given, diameter, gravity")->capture_default_str();
   cmd->add_option("--accel", args->accel, "Ballistic fits' acceleration: free, or g (fixed, needs a scale)")
       ->capture_default_str();
-  cmd->add_option("--background", args->background, "Reference frame: first, median[:N] (per-pixel median of N frames), "
+  cmd->add_option("--background", args->background, "Reference frame: auto (first, or the median if the first shows the particle), first, median[:N] (per-pixel median of N frames), "
                   "or an image file")->capture_default_str();
   cmd->add_option("--threshold", args->threshold, "Threshold on the difference, grey levels (8-bit units), or otsu")
       ->capture_default_str();

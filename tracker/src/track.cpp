@@ -5,6 +5,7 @@
 #include <cmath>
 #include <condition_variable>
 #include <mutex>
+#include <Eigen/Dense>
 #include <opencv2/imgcodecs.hpp>
 #include <thread>
 
@@ -129,8 +130,26 @@ cv::Mat median_background(const FrameSource& source, int count) {
   return out;
 }
 
-cv::Mat build_background(const FrameSource& source, const TrackOptions& options) {
+// The first frame is the reference only if it is blank: a particle in it (compared with the median of
+// the sequence) would leave a ghost in every difference.
+cv::Mat automatic_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
+  cv::Mat first = to_float_grey(source.read(0), source.full_scale());
+  if (source.size() < 5) return first;
+  cv::Mat median = median_background(source, options.median_frames);
+  if (median.size() != first.size()) return first;
+  DetectOptions probe = options.detect;
+  probe.mode = DetectionMode::subtract_then_threshold;
+  Detection in_first = Detector(median, probe).detect(first);
+  if (!in_first.found) return first;
+  warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +
+                     std::to_string(std::min<size_t>(options.median_frames, source.size())) + " frames");
+  return median;
+}
+
+cv::Mat build_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
   switch (options.background) {
+    case BackgroundKind::automatic:
+      return automatic_background(source, options, warnings);
     case BackgroundKind::first_frame:
       return to_float_grey(source.read(0), source.full_scale());
     case BackgroundKind::median:
@@ -177,20 +196,49 @@ std::optional<double> median_diameter(const std::vector<Detection>& dets) {
   return d[d.size() / 2];
 }
 
+// Gravity in px/s^2 from the flights' accelerations. Air drag makes a falling flight accelerate less
+// and a rising one more (a = g - k v|v| in image coordinates, y down), so with flights of both
+// directions g and k are fitted together; otherwise the flights' weighted mean is g.
 void gravity_scale(const TrajectoryAnalysis& analysis, double g, ScaleEstimate& scale) {
-  double sw = 0, s = 0;
+  std::vector<double> accel, weight, drag_term;
   for (const auto& seg : analysis.segments) {
     if (!seg.fit || seg.fit->accel_fixed || seg.fit->points < 8) continue;
     double a = seg.fit->p[2], a_std = std::sqrt(seg.fit->cov(2, 2));
     if (!(a > 0) || !(a_std > 0)) continue;
-    double mm = g / a * 1000, mm_std = mm * a_std / a;
-    sw += 1 / (mm_std * mm_std);
-    s += mm / (mm_std * mm_std);
+    double v_abs_v = 0;
+    const int samples = 21;
+    for (int i = 0; i < samples; ++i) {
+      double v = seg.fit->vy(seg.fit->t_first + (seg.fit->t_last - seg.fit->t_first) * i / (samples - 1));
+      v_abs_v += v * std::abs(v) / samples;
+    }
+    accel.push_back(a);
+    weight.push_back(1 / (a_std * a_std));
+    drag_term.push_back(v_abs_v);
   }
-  if (sw > 0) {
-    scale.gravity_mm_per_px = s / sw;
-    scale.gravity_std_mm_per_px = 1 / std::sqrt(sw);
+  if (accel.empty()) return;
+  const bool both_directions = *std::min_element(drag_term.begin(), drag_term.end()) < 0 &&
+                               *std::max_element(drag_term.begin(), drag_term.end()) > 0;
+  double g_px = 0, g_px_var = 0;
+  if (both_directions && accel.size() >= 2) {
+    Eigen::Matrix2d normal = Eigen::Matrix2d::Zero();
+    Eigen::Vector2d rhs = Eigen::Vector2d::Zero();
+    for (size_t i = 0; i < accel.size(); ++i) {
+      Eigen::Vector2d row(1.0, -drag_term[i]);
+      normal += weight[i] * row * row.transpose();
+      rhs += weight[i] * row * accel[i];
+    }
+    Eigen::Matrix2d cov = normal.inverse();
+    g_px = (cov * rhs)[0];
+    g_px_var = cov(0, 0);
+  } else {
+    double sw = 0;
+    for (size_t i = 0; i < accel.size(); ++i) sw += weight[i], g_px += weight[i] * accel[i];
+    g_px /= sw;
+    g_px_var = 1 / sw;
   }
+  if (!(g_px > 0)) return;
+  scale.gravity_mm_per_px = g / g_px * 1000;
+  scale.gravity_std_mm_per_px = *scale.gravity_mm_per_px * std::sqrt(g_px_var) / g_px;
 }
 
 ScaleEstimate choose_scale(const TrackOptions& options, std::optional<double> diameter_px) {
@@ -255,7 +303,7 @@ Bounce to_si(const BounceMeasurement& m, double mm_per_px) {
 
 nlohmann::json settings_json(const TrackOptions& o, double fps) {
   auto opt = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); };
-  const char* backgrounds[] = {"first_frame", "median", "file"};
+  const char* backgrounds[] = {"auto", "first_frame", "median", "file"};
   const char* scales[] = {"auto", "given", "diameter", "gravity"};
   return {{"fps", fps},
           {"mode", o.detect.mode == DetectionMode::thesis ? "thesis" : "subtract"},
@@ -310,7 +358,7 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
   if (options.min_fit_points < 4) throw UsageError("--min-fit-points must be at least 4");
   r.settings = settings_json(options, r.fps);
 
-  Detector detector(build_background(source, options), options.detect);
+  Detector detector(build_background(source, options, r.warnings), options.detect);
   r.plate_y_px = detector.plate_y();
   if (!r.plate_y_px) r.warnings.push_back("no plate edge found in the reference frame: nothing masked");
   const cv::Size frame_size = detector.background().size();

@@ -13,13 +13,14 @@
 
 namespace cor::tracker {
 
-enum class BackgroundKind { first_frame, median, file };
+// automatic: the first frame, unless a particle shows in it; then the per-pixel median of frames.
+enum class BackgroundKind { automatic, first_frame, median, file };
 enum class ScaleFrom { automatic, given, diameter, gravity };
 enum class VelocityMethod { ballistic_fit, finite_difference };
 
 struct TrackOptions {
   std::optional<double> fps;  // required unless the source knows it
-  BackgroundKind background = BackgroundKind::first_frame;
+  BackgroundKind background = BackgroundKind::automatic;
   int median_frames = 25;
   std::filesystem::path background_file;
   DetectOptions detect;

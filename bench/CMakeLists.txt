@@ -1,0 +1,6 @@
+# Benchmark programs: they print their figures; they are not tests.
+foreach(d tracker fitting dem)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${d}/CMakeLists.txt)
+    add_subdirectory(${d})
+  endif()
+endforeach()

@@ -1,0 +1,2 @@
+add_executable(bench_track_accuracy track_accuracy.cpp)
+target_link_libraries(bench_track_accuracy PRIVATE tracker)

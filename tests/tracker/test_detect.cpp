@@ -1,0 +1,121 @@
+// Detection on images drawn here independently of `cor synth`: disks rendered by 16x16 supersampling of
+// each pixel at known sub-pixel centres. Reference: the drawn centre (trackpy asserts 0.1 px; a 40 px
+// disk with noise sigma 4 allows better, we require 0.03 px).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "cor/tracker/detect.hpp"
+
+using namespace cor::tracker;
+
+namespace {
+// Fraction of pixel (x, y) inside the circle, by 16x16 supersampling.
+double coverage(int x, int y, double cx, double cy, double r) {
+  int inside = 0;
+  for (int i = 0; i < 16; ++i)
+    for (int j = 0; j < 16; ++j) inside += std::hypot(x + (i + 0.5) / 16 - cx, y + (j + 0.5) / 16 - cy) <= r;
+  return inside / 256.0;
+}
+
+cv::Mat background(int w, int h, int plate_row) {
+  cv::Mat bg(h, w, CV_32F, cv::Scalar(200));
+  if (plate_row < h) bg.rowRange(plate_row, h).setTo(60);
+  return bg;
+}
+
+cv::Mat draw(const cv::Mat& bg, double cx, double cy, double r, double level, double hole_r, double noise,
+             unsigned seed) {
+  cv::Mat img = bg.clone();
+  for (int y = std::max(0, int(cy - r - 2)); y < std::min(img.rows, int(cy + r + 3)); ++y)
+    for (int x = std::max(0, int(cx - r - 2)); x < std::min(img.cols, int(cx + r + 3)); ++x) {
+      double c = coverage(x, y, cx, cy, r), ch = hole_r > 0 ? coverage(x, y, cx, cy, hole_r) : 0.0;
+      float& p = img.at<float>(y, x);
+      p = static_cast<float>(p * (1 - c) + level * (c - ch) + p * ch);
+    }
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> n(0, static_cast<float>(noise));
+  for (auto it = img.begin<float>(); it != img.end<float>(); ++it) *it += n(rng);
+  return img;
+}
+}  // namespace
+
+TEST(Detect, SubPixelCentroidOfDarkDisk) {
+  cv::Mat bg = background(160, 200, 200);
+  Detector det(bg, {});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int k = 0; k < 10; ++k) {
+    double cx = 60 + 20 * u(rng), cy = 70 + 30 * u(rng);
+    Detection d = det.detect(draw(bg, cx, cy, 20.0, 25, 0, 4, k));
+    ASSERT_TRUE(d.found);
+    EXPECT_NEAR(d.x_px, cx, 0.03);
+    EXPECT_NEAR(d.y_px, cy, 0.03);
+    EXPECT_NEAR(d.diameter_px, 40.0, 0.3);  // second-moment diameter of the coverage
+    EXPECT_EQ(d.flags, 0u);
+  }
+}
+
+TEST(Detect, TransparentBeadHoleIsFilled) {
+  cv::Mat bg = background(160, 200, 200);
+  Detector det(bg, {});
+  double cx = 80.3, cy = 90.7;
+  Detection d = det.detect(draw(bg, cx, cy, 20.0, 30, 8.0, 3, 1));  // bright centre of radius 8 px
+  ASSERT_TRUE(d.found);
+  EXPECT_NEAR(d.area_px, M_PI * 400, 0.05 * M_PI * 400);  // the whole disk, centre included
+  EXPECT_NEAR(d.x_px, cx, 0.05);
+  EXPECT_NEAR(d.y_px, cy, 0.05);
+}
+
+TEST(Detect, FindsPlateAndFlagsContact) {
+  cv::Mat bg = background(160, 240, 200);
+  auto plate = find_plate_row(bg);
+  ASSERT_TRUE(plate.has_value());
+  EXPECT_DOUBLE_EQ(*plate, 200.0);
+  Detector det(bg, {});
+  Detection touching = det.detect(draw(bg, 80, 180.2, 20.0, 25, 0, 3, 2));
+  ASSERT_TRUE(touching.found);
+  EXPECT_TRUE(touching.flags & kTouchesPlate);
+  Detection clear = det.detect(draw(bg, 80, 120, 20.0, 25, 0, 3, 2));
+  EXPECT_FALSE(clear.flags & kTouchesPlate);
+  EXPECT_FALSE(find_plate_row(background(160, 240, 240)).has_value());  // no plate: nothing invented
+}
+
+TEST(Detect, FlickerIsCompensated) {
+  cv::Mat bg = background(160, 200, 200);
+  Detector det(bg, {});
+  cv::Mat frame = draw(bg, 70.4, 88.8, 20.0, 25, 0, 3, 4) * 1.05;  // 5% brighter light
+  Detection d = det.detect(frame);
+  ASSERT_TRUE(d.found);
+  EXPECT_NEAR(d.x_px, 70.4, 0.05);
+  EXPECT_NEAR(d.y_px, 88.8, 0.05);
+}
+
+TEST(Detect, SecondParticleIsFlaggedAndPredictionChooses) {
+  cv::Mat bg = background(200, 200, 200);
+  Detector det(bg, {});
+  cv::Mat frame = draw(draw(bg, 50, 60, 15, 25, 0, 0, 0), 150, 140, 15, 25, 0, 3, 5);
+  Detection d = det.detect(frame, std::nullopt, cv::Point2d(148, 139));
+  ASSERT_TRUE(d.found);
+  EXPECT_TRUE(d.flags & kSecondParticle);
+  EXPECT_NEAR(d.x_px, 150, 0.1);
+  Detection none = det.detect(bg.clone());
+  EXPECT_FALSE(none.found);
+  EXPECT_TRUE(none.flags & kNoParticle);
+}
+
+TEST(Detect, WindowSearchMatchesFullSearch) {
+  cv::Mat bg = background(300, 300, 280);
+  Detector det(bg, {});
+  cv::Mat frame = draw(bg, 140.25, 100.6, 20, 25, 0, 4, 6);
+  Detection full = det.detect(frame);
+  Detection windowed = det.detect(frame, cv::Rect(100, 60, 90, 90));
+  ASSERT_TRUE(windowed.found);
+  EXPECT_FALSE(windowed.cut_by_window);
+  EXPECT_NEAR(windowed.x_px, full.x_px, 0.02);
+  EXPECT_NEAR(windowed.y_px, full.y_px, 0.02);
+  Detection cut = det.detect(frame, cv::Rect(100, 60, 50, 50));
+  EXPECT_TRUE(cut.cut_by_window);
+}

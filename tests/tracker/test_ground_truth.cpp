@@ -1,0 +1,150 @@
+// End to end on rendered drop tests with known truth (cor synth's physics: exact free fall and
+// instantaneous impacts). Requirements from issue 2: |COR error| <= 0.005 per bounce, impact speed within
+// 0.5% with the scale given, gravity-implied scale within 1%.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "cor/tracker/synth.hpp"
+#include "cor/tracker/track.hpp"
+
+using namespace cor::tracker;
+namespace fs = std::filesystem;
+
+namespace {
+struct Scenario {
+  SynthPhysics physics;
+  SynthCamera camera;
+  TrackOptions options;
+};
+
+Scenario small_scenario(double height_m, const std::string& cor, int frames) {
+  Scenario s;
+  s.physics.drop_height_m = height_m;
+  s.physics.cor = CorLaw::parse(cor);
+  s.camera.width = 192;
+  s.camera.height = 480;
+  s.camera.mm_per_px = 0.1;
+  s.camera.plate_rows = 40;
+  s.camera.frames = frames;
+  s.camera.format = "bmp";
+  s.options.fps = s.camera.fps;
+  s.options.mm_per_px = s.camera.mm_per_px;
+  return s;
+}
+
+struct Outcome {
+  SynthTruth truth;
+  TrackResult result;
+};
+
+Outcome run(const Scenario& s, const std::string& name) {
+  fs::path dir = fs::temp_directory_path() / ("cor_truth_" + name);
+  fs::remove_all(dir);
+  SynthTruth truth = render_drop_test(s.physics, s.camera, dir);
+  FolderSource source(dir);
+  TrackResult result = track(source, s.options);
+  fs::remove_all(dir);
+  return {truth, result};
+}
+
+const Bounce* matching(const TrackResult& r, const TruthBounce& t, double fps) {
+  for (const auto& b : r.bounces)
+    if (b.measured && std::abs(b.t_impact_s - t.t_s) < 2 / fps) return &b;
+  return nullptr;
+}
+
+void expect_accurate(const Outcome& o, const Scenario& s, size_t expected_bounces) {
+  ASSERT_GE(o.truth.bounces.size(), expected_bounces);
+  for (size_t i = 0; i < expected_bounces; ++i) {
+    const auto& t = o.truth.bounces[i];
+    const Bounce* b = matching(o.result, t, s.camera.fps);
+    ASSERT_NE(b, nullptr) << "bounce " << i + 1 << " at " << t.t_s << " s not measured";
+    EXPECT_NEAR(b->cor, t.cor, 0.005) << "bounce " << i + 1;
+    EXPECT_NEAR(b->v_impact_mps / t.v_impact_mps, 1.0, 0.005) << "bounce " << i + 1;
+    EXPECT_NEAR(b->v_rebound_mps / t.v_rebound_mps, 1.0, 0.005) << "bounce " << i + 1;
+    // The stated uncertainty must cover the error (6 sigma, with a floor for near-perfect fits).
+    EXPECT_LE(std::abs(b->cor - t.cor), 6 * b->cor_std + 2e-4) << "bounce " << i + 1;
+    EXPECT_NEAR(b->vx_impact_mps, t.vx_impact_mps, 0.005 * t.v_impact_mps + 1e-3);
+  }
+  if (s.options.accel_fixed_to_g) return;  // no free acceleration, so no gravity-implied scale
+  ASSERT_TRUE(o.result.scale.gravity_mm_per_px.has_value());
+  EXPECT_NEAR(*o.result.scale.gravity_mm_per_px / s.camera.mm_per_px, 1.0, 0.01);
+}
+}  // namespace
+
+TEST(GroundTruth, BackLitNoiseBlurFlickerVignetting) {
+  Scenario s = small_scenario(0.30, "0.7", 0);
+  s.camera.noise_sigma = 6;
+  s.camera.flicker = 0.05;
+  s.camera.vignetting = 0.2;
+  s.camera.exposure_s = 2e-4;
+  s.camera.frames = 200;
+  Outcome o = run(s, "backlit");
+  expect_accurate(o, s, 1);
+}
+
+TEST(GroundTruth, FrontLit) {
+  Scenario s = small_scenario(0.15, "0.9", 200);
+  s.camera.front_lit = true;
+  s.camera.noise_sigma = 5;
+  expect_accurate(run(s, "frontlit"), s, 1);
+}
+
+TEST(GroundTruth, ObliqueDropWithSeveralBouncesInView) {
+  Scenario s = small_scenario(0.02, "logistic:1,0.6,1.0,2.0", 1300);
+  s.camera.width = 256;
+  s.camera.height = 320;
+  s.physics.vx_mps = 0.02;
+  s.physics.tangential_factor = 0.8;
+  s.camera.start_s = 0.02;  // released above the view
+  s.physics.drop_height_m = 0.03;
+  s.camera.noise_sigma = 4;
+  s.camera.flicker = 0.02;
+  Outcome o = run(s, "oblique");
+  expect_accurate(o, s, 3);
+}
+
+TEST(GroundTruth, SixteenBitTiff) {
+  Scenario s = small_scenario(0.10, "0.8", 220);
+  s.camera.format = "tiff";
+  s.camera.noise_sigma = 5;
+  expect_accurate(run(s, "tiff16"), s, 1);
+}
+
+TEST(GroundTruth, NoBlankFrameUsesMedianBackground) {
+  Scenario s = small_scenario(0.025, "0.8", 400);
+  s.camera.start_s = 0;  // the sphere is in view from the first frame
+  Outcome o = run(s, "noblank");
+  bool warned = false;
+  for (const auto& w : o.result.warnings) warned |= w.find("median") != std::string::npos;
+  EXPECT_TRUE(warned);
+  expect_accurate(o, s, 1);
+}
+
+TEST(GroundTruth, ScaleFromDiameterAndFixedGravity) {
+  Scenario s = small_scenario(0.20, "0.75", 200);
+  s.options.mm_per_px.reset();
+  s.options.diameter_mm = 4.0;
+  Outcome o = run(s, "diameter");
+  ASSERT_TRUE(o.result.scale.diameter_mm_per_px.has_value());
+  EXPECT_EQ(o.result.scale.used_from, "diameter");
+  // The blob's second-moment diameter is sub-pixel accurate: the scale within 1%.
+  EXPECT_NEAR(*o.result.scale.diameter_mm_per_px / 0.1, 1.0, 0.01);
+  s.options.accel_fixed_to_g = true;
+  s.options.mm_per_px = 0.1;
+  expect_accurate(run(s, "fixed_g"), s, 1);
+}
+
+TEST(GroundTruth, ThesisModeIsWorseButRuns) {
+  Scenario s = small_scenario(0.30, "0.7", 200);
+  s.camera.noise_sigma = 4;
+  s.options = TrackOptions::thesis_mode(s.options);
+  Outcome o = run(s, "thesis");
+  ASSERT_FALSE(o.result.bounces.empty());
+  // Finite differences across the bounce mix the two flights: the COR is off by far more than ours.
+  const Bounce* b = matching(o.result, o.truth.bounces[0], s.camera.fps);
+  ASSERT_NE(b, nullptr);
+  EXPECT_GT(std::abs(b->cor - 0.7), 0.005);
+}
