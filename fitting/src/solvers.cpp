@@ -77,8 +77,9 @@ ceres::Solver::Options quiet_dense_options() {
   options.logging_type = ceres::SILENT;
   options.minimizer_progress_to_stdout = false;
   options.max_num_iterations = 200;
-  options.function_tolerance = 1e-12;
-  options.parameter_tolerance = 1e-12;
+  // Relative changes of 1e-10 in cost or parameters are far below a COR's resolution.
+  options.function_tolerance = 1e-10;
+  options.parameter_tolerance = 1e-10;
   options.num_threads = 1;
   return options;
 }
