@@ -1,6 +1,10 @@
 // cor track SOURCE: COR of every bounce in a drop-test recording.
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "cor/common/files.hpp"
 
 #include "cor/common/error.hpp"
 #include "cor/common/progress.hpp"
@@ -8,7 +12,7 @@
 
 namespace {
 struct TrackArgs {
-  std::string source, out;
+  std::string source, out, truth;
   cor::tracker::TrackOptions options;
   double fps = 0, mm_per_px = 0, diameter_mm = 0, plate_y = -1;
   std::string threshold = "otsu", background = "auto", mode = "subtract", scale_from = "auto", accel = "free";
@@ -51,6 +55,32 @@ cor::tracker::TrackOptions resolve(TrackArgs& a) {
   return o;
 }
 
+// Errors against a synthetic drop test's truth.json (cor synth), matched by impact time.
+std::string compare_with_truth(const cor::tracker::TrackResult& result, const std::string& truth_path) {
+  nlohmann::json truth;
+  try {
+    truth = nlohmann::json::parse(cor::read_text_file(truth_path));
+  } catch (const nlohmann::json::exception& e) {
+    throw cor::Error(truth_path + ": not a truth.json: " + e.what());
+  }
+  std::string text = "against the truth in " + truth_path + ":\n";
+  char line[200];
+  for (const auto& t : truth.at("bounces")) {
+    const double t_impact = t.at("t_impact_s"), cor = t.at("cor"), v = t.at("v_impact_mps");
+    const cor::tracker::Bounce* match = nullptr;
+    for (const auto& b : result.bounces)
+      if (b.measured && std::abs(b.t_impact_s - t_impact) < 2 / result.fps) match = &b;
+    if (!match) {
+      std::snprintf(line, sizeof line, "  true bounce at %.5f s (COR %.4f): not measured\n", t_impact, cor);
+    } else {
+      std::snprintf(line, sizeof line, "  bounce %d: COR %.5f vs true %.5f (error %+.5f), v_impact error %+.3f%%\n",
+                    match->index, match->cor, cor, match->cor - cor, 100 * (match->v_impact_mps / v - 1));
+    }
+    text += line;
+  }
+  return text;
+}
+
 void run_track(TrackArgs& args) {
   auto options = resolve(args);
   auto source = cor::tracker::open_source(args.source);
@@ -61,6 +91,7 @@ void run_track(TrackArgs& args) {
   cor::tracker::write_track_outputs(result, args.out);
   std::fputs(cor::tracker::bounce_table(result).c_str(), stdout);
   std::printf("outputs in %s (trajectory.csv, bounces.csv, summary.json, trajectory.png)\n", args.out.c_str());
+  if (!args.truth.empty()) std::fputs(compare_with_truth(result, args.truth).c_str(), stdout);
   size_t measured = 0;
   for (const auto& b : result.bounces) measured += b.measured;
   if (result.bounces.empty()) throw cor::Error(args.source + ": the particle never bounces in view: no COR");
@@ -95,6 +126,7 @@ void register_track(CLI::App& app) {
   cmd->add_option("--min-fit-points", o.min_fit_points, "Least clean frames for a flight's fit")->capture_default_str();
   cmd->add_option("--gravity", o.gravity_mps2, "Local gravity, m/s^2")->capture_default_str();
   cmd->add_option("--decode-threads", o.decode_threads, "Threads decoding frames ahead")->capture_default_str();
+  cmd->add_option("--truth", args->truth, "A truth.json from cor synth: print the errors against it");
   cmd->add_flag("--no-window", args->no_window, "Search the whole frame every time");
   cmd->add_flag("--quiet", args->quiet, "No progress display");
   cmd->callback([args] { run_track(*args); });

@@ -2,3 +2,7 @@ cor_add_test(test_tracker_units SOURCES test_frame_source.cpp test_detect.cpp te
              LIBS tracker)
 cor_add_test(test_tracker_truth SOURCES test_ground_truth.cpp LIBS tracker)
 cor_add_test(test_tracker_cli SOURCES test_cli.cpp LIBS tracker)
+# Camera files and video (Photron MRAW, VideoCapture, multi-page TIFF), when present.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_sources.cpp)
+  cor_add_test(test_tracker_sources SOURCES test_sources.cpp LIBS tracker)
+endif()
