@@ -30,7 +30,7 @@ include(cmake/CorHelpers.cmake)
 
 add_subdirectory(common)
 # Modules; each is optional until it exists (they arrive issue by issue).
-foreach(module tracker fitting dem)
+foreach(module tracker fitting dem cfd)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

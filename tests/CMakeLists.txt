@@ -1,4 +1,4 @@
-foreach(module common tracker fitting dem app)
+foreach(module common tracker fitting dem cfd app)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
