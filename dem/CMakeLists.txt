@@ -2,11 +2,15 @@
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(HDF5 REQUIRED COMPONENTS C)
 add_library(dem
+  src/case.cpp
   src/contact.cpp
   src/freefall.cpp
+  src/insertion.cpp
   src/restitution.cpp
   src/restitution_law.cpp
   src/neighbor.cpp
+  src/output.cpp
+  src/run.cpp
   src/simulation.cpp)
 target_include_directories(dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(dem PRIVATE ${HDF5_INCLUDE_DIRS})

@@ -1,2 +1,164 @@
+// cor dem: the soft-sphere DEM. `freefall` is the thesis's free-fall validation (Section 6.6); `run` runs
+// a case file (docs/dem.md).
 #include <CLI/CLI.hpp>
-void register_dem(CLI::App& app) { app.add_subcommand("dem", "soft-sphere DEM"); }
+#include <cstdio>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cor/common/error.hpp"
+#include "cor/common/files.hpp"
+#include "cor/common/strings.hpp"
+#include "cor/dem/case.hpp"
+#include "cor/dem/freefall.hpp"
+#include "cor/dem/run.hpp"
+
+namespace {
+
+using namespace cor;
+using namespace cor::dem;
+
+struct FreefallOptions {
+  double diameter_mm = 0, density = 0, kn = 0, mu = 0.3;
+  std::optional<double> dt;
+  std::string heights, constant_cors, pair, table, dataset, materials, out;
+  std::optional<double> temperature_K;
+  bool quiet = false;
+};
+
+std::pair<std::string, std::string> split_pair(const std::string& pair) {
+  const auto parts = split(pair, ':');
+  if (parts.size() != 2 || trim(parts[0]).empty() || trim(parts[1]).empty())
+    throw UsageError("--pair must be PARTICLE:PLATE, got '" + pair + "'");
+  return {trim(parts[0]), trim(parts[1])};
+}
+
+// The laws to drop with: the dynamic law for the pair (if given), then each constant e.
+std::vector<std::shared_ptr<const RestitutionModel>> freefall_laws(const FreefallOptions& o, const FreefallSetup& s) {
+  std::vector<std::shared_ptr<const RestitutionModel>> laws;
+  const std::vector<std::string> names{s.particle_material, s.plate_material};
+  if (!o.pair.empty()) {
+    RestitutionSpec spec;
+    spec.kind = "table";
+    if (!o.table.empty()) spec.table = o.table;
+    if (!o.materials.empty()) spec.materials_file = o.materials;
+    laws.push_back(make_restitution(spec, names));
+  }
+  if (!o.constant_cors.empty())
+    for (double e : parse_double_list(o.constant_cors, "--constant-cor")) {
+      RestitutionSpec spec;
+      spec.constant_e = e;
+      laws.push_back(make_restitution(spec, names));
+    }
+  return laws;
+}
+
+void print_freefall_table(const std::vector<DropResult>& results) {
+  std::printf("%-34s %9s %10s %11s %9s %9s\n", "law", "h_drop_m", "v_imp_m/s", "h_rebound_m", "e_eff", "e_contact");
+  for (const DropResult& r : results)
+    std::printf("%-34s %9.4f %10.4f %11.5f %9.5f %9.5f\n", r.law.substr(0, 34).c_str(), r.drop_height_m, r.v_impact_mps,
+                r.rebound_height_m, r.cor_effective, r.cor_contact);
+}
+
+void run_freefall(const FreefallOptions& o) {
+  if (o.constant_cors.empty() && o.pair.empty()) throw UsageError("give --constant-cor E[,E2...] and/or --pair P:Q");
+  if (!o.table.empty() && o.pair.empty()) throw UsageError("--table needs --pair PARTICLE:PLATE");
+  FreefallSetup s;
+  s.diameter_m = o.diameter_mm * 1e-3;
+  s.density_kg_m3 = o.density;
+  s.kn_N_per_m = o.kn;
+  s.mu = o.mu;
+  s.dt_s = o.dt;
+  s.temperature_K = o.temperature_K.value_or(0.0);
+  if (o.temperature_K && !(*o.temperature_K > 0)) throw UsageError("--temperature-K must be > 0");
+  if (!o.pair.empty()) std::tie(s.particle_material, s.plate_material) = split_pair(o.pair);
+  const std::vector<double> heights = parse_double_list(o.heights, "--heights");
+  if (heights.empty()) throw UsageError("--heights needs at least one height");
+
+  std::vector<DropResult> results;
+  for (const auto& law : freefall_laws(o, s))
+    for (double h : heights) results.push_back(simulate_drop(s, h, law));
+  std::vector<MeasuredBounce> measured;
+  if (!o.dataset.empty())
+    measured = read_measured_bounces(o.dataset, s.gravity_mps2, o.pair.empty() ? "" : s.particle_material,
+                                     o.pair.empty() ? "" : s.plate_material);
+
+  const std::filesystem::path out(o.out);
+  ensure_directory(out);
+  write_freefall_csv(out / "freefall.csv", results);
+  std::string title = "Free fall, " + format_sig(o.diameter_mm, 3) + " mm sphere";
+  if (!o.pair.empty()) title += ", " + s.particle_material + " on " + s.plate_material;
+  if (o.temperature_K) title += ", " + format_sig(*o.temperature_K, 4) + " K";
+  plot_freefall(out / "freefall.png", results, measured, title);
+  if (!o.quiet) {
+    print_freefall_table(results);
+    if (!o.dataset.empty()) std::printf("measured bounces from %s: %zu\n", o.dataset.c_str(), measured.size());
+    std::printf("wrote %s and %s\n", (out / "freefall.csv").c_str(), (out / "freefall.png").c_str());
+  }
+}
+
+void add_freefall(CLI::App& dem) {
+  auto o = std::make_shared<FreefallOptions>();
+  CLI::App* cmd = dem.add_subcommand("freefall", "drop one sphere onto a plate from each height (thesis Figures 6.8-6.11)");
+  cmd->add_option("--diameter-mm", o->diameter_mm, "particle diameter, mm")->required();
+  cmd->add_option("--density", o->density, "particle density, kg/m^3")->required();
+  cmd->add_option("--kn", o->kn, "normal stiffness k_n, N/m (k_t = 2/7 k_n)")->required();
+  cmd->add_option("--mu", o->mu, "friction coefficient")->capture_default_str();
+  cmd->add_option("--dt", o->dt, "time step, s (default: contact time / 200)");
+  cmd->add_option("--heights", o->heights, "drop heights H1,H2,... (m, sphere bottom above the plate)")->required();
+  cmd->add_option("--constant-cor", o->constant_cors, "constant restitution(s) E[,E2...]");
+  cmd->add_option("--pair", o->pair, "PARTICLE:PLATE materials: drop with the dynamic law for this pair");
+  cmd->add_option("--table", o->table, "coefficient table JSON (default: the thesis's Table 6.2/6.3)");
+  cmd->add_option("--materials", o->materials, "extra materials CSV (columns of the bundled database)");
+  cmd->add_option("--temperature-K", o->temperature_K, "particle temperature, K (the plate takes the particle's)");
+  cmd->add_option("--dataset", o->dataset, "measured bounces (dataset.csv with v_impact_mps, cor) for the plot");
+  cmd->add_option("--out", o->out, "output folder: freefall.csv, freefall.png")->required();
+  cmd->add_flag("--quiet", o->quiet, "print nothing");
+  cmd->callback([o] { run_freefall(*o); });
+}
+
+struct RunCommandOptions {
+  std::string case_file, summary, out;
+  int threads = 0;
+  bool quiet = false;
+};
+
+void run_case_command(const RunCommandOptions& o) {
+  Case c = load_case(o.case_file);
+  if (o.threads > 0) c.setup.threads = o.threads;
+  RunOptions options;
+  options.out_dir = !o.out.empty() ? std::filesystem::path(o.out)
+                    : !c.output.directory.empty() ? c.output.directory
+                                                  : std::filesystem::path("out/dem") / c.name;
+  if (!o.summary.empty()) options.summary = o.summary;
+  options.progress = !o.quiet;
+  const nlohmann::json summary = run_case(std::move(c), options);
+  if (!o.quiet)
+    std::printf("%s: %zu particles, %ld steps in %.2f s (%.3g particle-steps/s), final mean z %.5f m, max z %.5f m\n"
+                "outputs in %s\n",
+                summary["case"].get<std::string>().c_str(), summary["particles"].get<size_t>(),
+                summary["steps"].get<long>(), summary["wall_s"].get<double>(),
+                summary["particle_steps_per_s"].get<double>(), summary["final_mean_z_m"].get<double>(),
+                summary["final_max_z_m"].get<double>(), options.out_dir.c_str());
+}
+
+void add_run(CLI::App& dem) {
+  auto o = std::make_shared<RunCommandOptions>();
+  CLI::App* cmd = dem.add_subcommand("run", "run a DEM case file (JSON, see docs/dem.md)");
+  cmd->add_option("case", o->case_file, "case file")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--summary", o->summary, "also write the summary JSON here");
+  cmd->add_option("--out", o->out, "output folder (default: the case's output.directory, else out/dem/<case>)");
+  cmd->add_option("--threads", o->threads, "threads for the force loop (default: all)");
+  cmd->add_flag("--quiet", o->quiet, "no progress, no report");
+  cmd->callback([o] { run_case_command(*o); });
+}
+
+}  // namespace
+
+void register_dem(CLI::App& app) {
+  CLI::App* dem = app.add_subcommand("dem", "soft-sphere DEM with per-contact dynamic restitution");
+  dem->require_subcommand(1);
+  add_freefall(*dem);
+  add_run(*dem);
+}

@@ -130,7 +130,7 @@ void plot_freefall(const std::filesystem::path& path, const std::vector<DropResu
   for (size_t k = 0; k < order.size(); ++k) {
     const auto& [v, h] = by_law[order[k]];
     const bool constant = order[k].rfind("constant", 0) == 0;
-    plot.line(v, h, palette(k), "DEM, " + order[k], constant ? 1 : 3, constant);
+    plot.line(v, h, palette(k), "DEM, " + order[k], constant ? 1 : 3);
     plot.points(v, h, palette(k), "", {}, 3);
   }
   plot.save_png(path);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numeric>
 
 #ifdef _OPENMP
@@ -72,83 +73,101 @@ const ContactHistory* NeighborList::previous_history(int old_i, int old_j) const
 
 void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& radii, double skin_m, int threads,
                          const std::vector<int>* new_to_old) {
-  old_second_.swap(second_);
-  old_history_.swap(history_);
-  old_row_start_.swap(row_start_);
-  const double r_max = radii.empty() ? 0 : *std::max_element(radii.begin(), radii.end());
-  Grid grid;
-  bin(x, 2 * r_max + skin_m, grid);
+  if (threads > 1) {
+#pragma omp parallel num_threads(threads)
+    build_in_team(x, radii, skin_m, new_to_old);
+  } else {
+    build_in_team(x, radii, skin_m, new_to_old);
+  }
+}
 
-  const int n = static_cast<int>(x.size());
-  const int nthreads = std::max(1, threads);
-  std::vector<std::vector<int>> local_first(nthreads), local_second(nthreads);
-  std::vector<size_t> offset(nthreads + 1, 0);
-  row_start_.assign(x.size() + 1, 0);
-
-#pragma omp parallel num_threads(nthreads)
-  {
+void NeighborList::build_in_team(const std::vector<Vec3>& x, const std::vector<double>& radii, double skin_m,
+                                 const std::vector<int>* new_to_old) {
 #ifdef _OPENMP
-    const int t = omp_get_thread_num();
+  const int t = omp_get_thread_num(), nthreads = omp_get_num_threads();
 #else
-    const int t = 0;
+  const int t = 0, nthreads = 1;
 #endif
-    // Contiguous particle ranges per thread keep each row's pairs together and in order of i.
-    const int begin = static_cast<int>(static_cast<long>(n) * t / nthreads);
-    const int end = static_cast<int>(static_cast<long>(n) * (t + 1) / nthreads);
-    auto& firsts = local_first[t];
-    auto& seconds = local_second[t];
-    for (int i = begin; i < end; ++i) {
-      const int c = grid.cell_of[i];
-      const int cx = c % grid.nx, cy = (c / grid.nx) % grid.ny, cz = c / (grid.nx * grid.ny);
-      const size_t row_begin = seconds.size();
-      for (int dz = -1; dz <= 1; ++dz) {
-        const int z = cz + dz;
-        if (z < 0 || z >= grid.nz) continue;
-        for (int dy = -1; dy <= 1; ++dy) {
-          const int y = cy + dy;
-          if (y < 0 || y >= grid.ny) continue;
-          for (int dx = -1; dx <= 1; ++dx) {
-            const int xc = cx + dx;
-            if (xc < 0 || xc >= grid.nx) continue;
-            const int cell = (z * grid.ny + y) * grid.nx + xc;
-            for (size_t s = grid.cell_start[cell]; s < grid.cell_start[cell + 1]; ++s) {
-              const int j = grid.sorted[s];
-              if (j <= i) continue;
-              const double cut = radii[i] + radii[j] + skin_m;
-              if (norm2(x[i] - x[j]) < cut * cut) seconds.push_back(j);
-            }
+#pragma omp single
+  {
+    old_second_.swap(second_);
+    old_history_.swap(history_);
+    old_row_start_.swap(row_start_);
+    const double r_max = radii.empty() ? 0 : *std::max_element(radii.begin(), radii.end());
+    bin(x, 2 * r_max + skin_m, *grid_);
+    // Per-thread rows, kept between builds so that their capacity is reused.
+    local_first_.resize(nthreads);
+    local_second_.resize(nthreads);
+    offset_.assign(nthreads + 1, 0);
+    row_start_.assign(x.size() + 1, 0);
+  }
+  const Grid& grid = *grid_;
+  const int n = static_cast<int>(x.size());
+  // Contiguous particle ranges per thread keep each row's pairs together and in order of i.
+  const int begin = static_cast<int>(static_cast<long>(n) * t / nthreads);
+  const int end = static_cast<int>(static_cast<long>(n) * (t + 1) / nthreads);
+  auto& firsts = local_first_[t];
+  auto& seconds = local_second_[t];
+  firsts.clear();
+  seconds.clear();
+  for (int i = begin; i < end; ++i) {
+    const int c = grid.cell_of[i];
+    const int cx = c % grid.nx, cy = (c / grid.nx) % grid.ny, cz = c / (grid.nx * grid.ny);
+    const size_t row_begin = seconds.size();
+    for (int dz = -1; dz <= 1; ++dz) {
+      const int z = cz + dz;
+      if (z < 0 || z >= grid.nz) continue;
+      for (int dy = -1; dy <= 1; ++dy) {
+        const int y = cy + dy;
+        if (y < 0 || y >= grid.ny) continue;
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int xc = cx + dx;
+          if (xc < 0 || xc >= grid.nx) continue;
+          const int cell = (z * grid.ny + y) * grid.nx + xc;
+          for (size_t s = grid.cell_start[cell]; s < grid.cell_start[cell + 1]; ++s) {
+            const int j = grid.sorted[s];
+            if (j <= i) continue;
+            const double cut = radii[i] + radii[j] + skin_m;
+            if (norm2(x[i] - x[j]) < cut * cut) seconds.push_back(j);
           }
         }
       }
-      // Sorted rows make the pair order independent of the grid, so results do not depend on binning.
-      std::sort(seconds.begin() + static_cast<long>(row_begin), seconds.end());
-      firsts.resize(seconds.size(), i);
-      row_start_[i + 1] = seconds.size();  // local count for now
     }
+    // Sorted rows make the pair order independent of the grid, so results do not depend on binning.
+    std::sort(seconds.begin() + static_cast<long>(row_begin), seconds.end());
+    firsts.resize(seconds.size(), i);
+    row_start_[i + 1] = seconds.size();  // local count for now
+  }
 #pragma omp barrier
 #pragma omp single
-    {
-      for (int k = 0; k < nthreads; ++k) offset[k + 1] = offset[k] + local_second[k].size();
-      first_.resize(offset[nthreads]);
-      second_.resize(offset[nthreads]);
-      history_.assign(offset[nthreads], ContactHistory{});
-    }
-    for (int i = begin; i < end; ++i) row_start_[i + 1] += offset[t];
-    std::copy(firsts.begin(), firsts.end(), first_.begin() + static_cast<long>(offset[t]));
-    std::copy(seconds.begin(), seconds.end(), second_.begin() + static_cast<long>(offset[t]));
-    for (size_t p = offset[t]; p < offset[t + 1]; ++p) {
-      const int i = first_[p], j = second_[p];
-      const int old_i = new_to_old ? (*new_to_old)[i] : i;
-      const int old_j = new_to_old ? (*new_to_old)[j] : j;
-      if (const ContactHistory* h = previous_history(old_i, old_j)) history_[p] = *h;
-    }
+  {
+    for (int k = 0; k < nthreads; ++k) offset_[k + 1] = offset_[k] + local_second_[k].size();
+    first_.resize(offset_[nthreads]);
+    second_.resize(offset_[nthreads]);
+    history_.assign(offset_[nthreads], ContactHistory{});
   }
-  // Rows of particles with no pairs in a thread's range start where the previous row ended.
-  for (size_t i = 1; i < row_start_.size(); ++i) row_start_[i] = std::max(row_start_[i], row_start_[i - 1]);
-  old_second_.clear();
-  old_history_.clear();
-  old_row_start_.clear();
-  ++builds_;
+  for (int i = begin; i < end; ++i) row_start_[i + 1] += offset_[t];
+  std::copy(firsts.begin(), firsts.end(), first_.begin() + static_cast<long>(offset_[t]));
+  std::copy(seconds.begin(), seconds.end(), second_.begin() + static_cast<long>(offset_[t]));
+  for (size_t p = offset_[t]; p < offset_[t + 1]; ++p) {
+    const int i = first_[p], j = second_[p];
+    const int old_i = new_to_old ? (*new_to_old)[i] : i;
+    const int old_j = new_to_old ? (*new_to_old)[j] : j;
+    if (const ContactHistory* h = previous_history(old_i, old_j)) history_[p] = *h;
+  }
+#pragma omp barrier
+#pragma omp single
+  {
+    old_second_.clear();
+    old_history_.clear();
+    old_row_start_.clear();
+    ++builds_;
+  }
 }
+
+NeighborList::NeighborList() : grid_(std::make_unique<Grid>()) {}
+NeighborList::~NeighborList() = default;
+NeighborList::NeighborList(NeighborList&&) noexcept = default;
+NeighborList& NeighborList::operator=(NeighborList&&) noexcept = default;
 
 }  // namespace cor::dem

@@ -1,7 +1,9 @@
 #include "cor/dem/simulation.hpp"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 
 #include "cor/common/error.hpp"
@@ -121,11 +123,14 @@ Simulation::Simulation(SimulationSetup setup) : setup_(std::move(setup)) {
   if (!setup_.restitution) throw Error("no restitution model given");
   if (!is_finite(setup_.gravity)) throw Error("gravity must be finite");
   walls_ = setup_.walls;
+  if (walls_.size() > 32) throw Error("at most 32 walls are supported, the case has " + std::to_string(walls_.size()));
   for (PlaneWall& wall : walls_) {
     const double length = norm(wall.normal);
     if (!(length > 0) || !std::isfinite(length) || !is_finite(wall.point))
       throw Error("wall '" + wall.name + "' needs a finite point and a non-zero normal");
     wall.normal *= 1.0 / length;
+    wall_normal_.push_back(wall.normal);
+    wall_offset_.push_back(dot(wall.point, wall.normal));
   }
   initialise_particles();
   // Below a few thousand particles a step takes microseconds and thread start-up would dominate.
@@ -139,8 +144,19 @@ Simulation::Simulation(SimulationSetup setup) : setup_(std::move(setup)) {
   thread_torque_.assign(threads_, std::vector<Vec3>(x_.size()));
   thread_error_.assign(threads_, nullptr);
   wall_history_.assign(walls_.size() * x_.size(), ContactHistory{});
+  wall_touching_.assign(x_.size(), 0);
   rebuild_list();
-  compute_forces_and_finish_kick(false);  // forces at t = 0, which the first step's half kick needs
+  thread_flags_.assign(static_cast<size_t>(threads_ * kFlagStride), 0);
+  damping_v_ = (setup_.damping_at_half_step ? v_ : v_predicted_).data();
+  damping_w_ = (setup_.damping_at_half_step ? w_ : w_predicted_).data();
+  // Forces at t = 0, which the first step's half kick needs.
+  if (threads_ > 1) {
+#pragma omp parallel num_threads(threads_)
+    compute_forces_and_finish_kick(false);
+  } else {
+    compute_forces_and_finish_kick(false);
+  }
+  rethrow_thread_errors();
 }
 
 void Simulation::initialise_particles() {
@@ -235,18 +251,45 @@ void Simulation::run(long steps) {
 }
 
 void Simulation::step() {
-  first_half_kick_and_drift();
-  if (list_needs_rebuild()) rebuild_list();
-  compute_forces_and_finish_kick(true);
+  // One parallel region per step: its few barriers are the only synchronisation (thread start-up and
+  // joins per loop would cost more than a small system's whole step).
+  if (threads_ > 1) {
+#pragma omp parallel num_threads(threads_)
+    step_in_team();
+  } else {
+    step_in_team();
+  }
+  rethrow_thread_errors();
   ++steps_;
-  check_state();
+  if (any_thread_flag(kSuspicious)) handle_bad_state();
+}
+
+void Simulation::step_in_team() {
+  first_half_kick_and_drift();  // ends with a barrier: every thread sees every flag
+  if (any_thread_flag(kRebuild)) rebuild_in_team();
+  compute_forces_and_finish_kick(true);
+}
+
+bool Simulation::any_thread_flag(int which) const {
+  for (int t = 0; t < threads_; ++t)
+    if (thread_flags_[static_cast<size_t>(t * kFlagStride + which)]) return true;
+  return false;
+}
+
+int& Simulation::thread_flag(int which) {
+  return thread_flags_[static_cast<size_t>(thread_index() * kFlagStride + which)];
 }
 
 void Simulation::first_half_kick_and_drift() {
   const long n = static_cast<long>(x_.size());
   const double half_dt = 0.5 * dt_, dt = dt_;
   const bool predict = !setup_.damping_at_half_step;
-#pragma omp parallel for num_threads(threads_) schedule(static) if (threads_ > 1)
+  // Rebuild once any particle may have moved half the skin: two particles approaching each other could
+  // then have closed the whole skin.
+  const double trigger2 = 0.25 * skin_ * skin_;
+  int& rebuild = thread_flag(kRebuild);
+  rebuild = 0;
+#pragma omp for schedule(static)
   for (long i = 0; i < n; ++i) {
     const Vec3 dv = f_[i] * (half_dt * inv_mass_[i]), dw = torque_[i] * (half_dt * inv_inertia_[i]);
     v_[i] += dv;
@@ -256,23 +299,35 @@ void Simulation::first_half_kick_and_drift() {
       v_predicted_[i] = v_[i] + dv;
       w_predicted_[i] = w_[i] + dw;
     }
+    rebuild |= norm2(x_[i] - x_at_build_[i]) > trigger2 ? 1 : 0;
   }
 }
 
-bool Simulation::list_needs_rebuild() const {
-  // Rebuild once any particle may have moved half the skin: two particles approaching each other could
-  // then have closed the whole skin.
-  const long n = static_cast<long>(x_.size());
-  const double trigger2 = 0.25 * skin_ * skin_;
-  int needed = 0;
-#pragma omp parallel for num_threads(threads_) schedule(static) if (threads_ > 1) reduction(| : needed)
-  for (long i = 0; i < n; ++i) needed |= norm2(x_[i] - x_at_build_[i]) > trigger2 ? 1 : 0;
-  return needed != 0;
+void Simulation::rebuild_list(const std::vector<int>* new_to_old) {
+  x_at_build_.resize(x_.size());
+  wall_candidates_.resize(x_.size());
+  if (threads_ > 1) {
+#pragma omp parallel num_threads(threads_)
+    rebuild_in_team(new_to_old);
+  } else {
+    rebuild_in_team(new_to_old);
+  }
 }
 
-void Simulation::rebuild_list(const std::vector<int>* new_to_old) {
-  neighbors_.build(x_, radius_, skin_, threads_, new_to_old);
-  x_at_build_ = x_;
+void Simulation::rebuild_in_team(const std::vector<int>* new_to_old) {
+  neighbors_.build_in_team(x_, radius_, skin_, new_to_old);
+  // Wall candidates: like the pair list, walls within radius + skin; until the next rebuild no particle
+  // moves more than skin/2, so no other wall can be reached.
+  const long n = static_cast<long>(x_.size());
+  const size_t walls = walls_.size();
+#pragma omp for schedule(static)
+  for (long i = 0; i < n; ++i) {
+    x_at_build_[i] = x_[i];
+    std::uint32_t mask = 0;
+    for (size_t w = 0; w < walls; ++w)
+      mask |= dot(x_[i], wall_normal_[w]) - wall_offset_[w] < radius_[i] + skin_ ? std::uint32_t{1} << w : 0;
+    wall_candidates_[i] = mask;
+  }
 }
 
 void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, int thread) {
@@ -295,18 +350,32 @@ void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, int 
 }
 
 void Simulation::apply_wall_forces(size_t i, Vec3& force, Vec3& torque) {
-  const size_t n = x_.size();
-  for (size_t w = 0; w < walls_.size(); ++w) {
+  // Most particles touch no wall: the per-particle bit mask of touching walls spares them any access to
+  // the wall contact histories.
+  // Only walls listed at the last rebuild (within radius + skin then) can be touched now.
+  std::uint32_t candidates = wall_candidates_[i];
+  std::uint32_t& touching = wall_touching_[i];
+  if ((candidates | touching) == 0) return;
+  const size_t walls = walls_.size();
+  const Vec3 position = x_[i];
+  const double radius = radius_[i];
+  std::uint32_t near = 0;
+  for (; candidates; candidates &= candidates - 1) {
+    const size_t w = static_cast<size_t>(std::countr_zero(candidates));
+    near |= dot(position, wall_normal_[w]) - wall_offset_[w] < radius ? std::uint32_t{1} << w : 0;
+  }
+  for (std::uint32_t ended = touching & ~near; ended; ended &= ended - 1)
+    wall_history_[i * walls + static_cast<size_t>(std::countr_zero(ended))].active = false;
+  touching = near;
+  for (; near; near &= near - 1) {
+    const size_t w = static_cast<size_t>(std::countr_zero(near));
     const PlaneWall& wall = walls_[w];
-    ContactHistory& h = wall_history_[w * n + i];
-    const double distance = dot(x_[i] - wall.point, wall.normal);
-    if (distance >= radius_[i]) {
-      h.active = false;
-      continue;
-    }
+    const double distance = dot(position, wall_normal_[w]) - wall_offset_[w];
+    ContactHistory& h = wall_history_[i * walls_.size() + w];
     ContactKinematics k;
     k.normal = wall.normal;
     k.overlap = radius_[i] - distance;
+    k.m_eff = mass_[i];
     k.lever_i = distance;
     k.lever_j = 0;
     const Vec3& vd = damping_v_[i];
@@ -314,7 +383,6 @@ void Simulation::apply_wall_forces(size_t i, Vec3& force, Vec3& torque) {
     k.tangential_velocity = tangent_part(vd - cross(damping_w_[i], k.normal) * distance, k.normal);
     k.tangential_displacement_rate = tangent_part(v_[i] - cross(w_[i], k.normal) * distance, k.normal);
     k.normal_displacement_rate = dot(v_[i], k.normal);
-    k.m_eff = mass_[i];
     const bool first_step = !h.active;
     if (first_step) {
       ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], wall.material, temperature_[i],
@@ -340,7 +408,7 @@ void Simulation::apply_pair_forces(int thread, Vec3* force, Vec3* torque) {
     const double radsum = radius_[i] + radius_[j];
     ContactHistory& h = history[p];
     if (r2 >= radsum * radsum) {
-      h.active = false;
+      if (h.active) h.active = false;  // written only on change: most listed pairs never touch
       continue;
     }
     const double r = std::sqrt(r2);
@@ -376,13 +444,13 @@ void Simulation::apply_pair_forces(int thread, Vec3* force, Vec3* torque) {
 
 void Simulation::compute_forces_and_finish_kick(bool kick) {
   const long n = static_cast<long>(x_.size());
+  const Domain& domain = setup_.domain;
   const double half_dt = kick ? 0.5 * dt_ : 0.0;
   const Vec3 g = setup_.gravity;
-  damping_v_ = (setup_.damping_at_half_step ? v_ : v_predicted_).data();
-  damping_w_ = (setup_.damping_at_half_step ? w_ : w_predicted_).data();
-#pragma omp parallel num_threads(threads_) if (threads_ > 1)
   {
     const int t = thread_index();
+    int& suspicious = thread_flag(kSuspicious);
+    suspicious = 0;
     Vec3* force = t == 0 ? f_.data() : thread_force_[t].data();
     Vec3* torque = t == 0 ? torque_.data() : thread_torque_[t].data();
 #pragma omp for schedule(static)
@@ -402,9 +470,13 @@ void Simulation::compute_forces_and_finish_kick(bool kick) {
       }
       v_[i] += f_[i] * (half_dt * inv_mass_[i]);
       w_[i] += torque_[i] * (half_dt * inv_inertia_[i]);
+      // NaN fails every comparison, so one test covers both a non-finite state and leaving the domain.
+      const Vec3& p = x_[i];
+      const bool inside = p.x >= domain.lo.x && p.x <= domain.hi.x && p.y >= domain.lo.y && p.y <= domain.hi.y &&
+                          p.z >= domain.lo.z && p.z <= domain.hi.z;
+      suspicious |= inside && std::isfinite(norm2(v_[i]) + norm2(w_[i])) ? 0 : 1;
     }
   }
-  rethrow_thread_errors();
 }
 
 void Simulation::rethrow_thread_errors() {
@@ -416,19 +488,8 @@ void Simulation::rethrow_thread_errors() {
     }
 }
 
-void Simulation::check_state() {
-  const long n = static_cast<long>(x_.size());
-  int problems = 0;
+void Simulation::handle_bad_state() {
   const Domain& domain = setup_.domain;
-#pragma omp parallel for num_threads(threads_) schedule(static) if (threads_ > 1) reduction(| : problems)
-  for (long i = 0; i < n; ++i) {
-    const Vec3& p = x_[i];
-    const bool finite = is_finite(p) && is_finite(v_[i]) && is_finite(w_[i]);
-    const bool inside = p.x >= domain.lo.x && p.x <= domain.hi.x && p.y >= domain.lo.y && p.y <= domain.hi.y &&
-                        p.z >= domain.lo.z && p.z <= domain.hi.z;
-    problems |= (finite ? 0 : 1) | (inside ? 0 : 2);
-  }
-  if (problems == 0) return;
   std::vector<char> leaving(x_.size(), 0);
   for (size_t i = 0; i < x_.size(); ++i) {
     if (!is_finite(x_[i]) || !is_finite(v_[i]) || !is_finite(w_[i]))
@@ -459,12 +520,15 @@ void Simulation::remove_particles(const std::vector<char>& leaving) {
   compact(radius_), compact(mass_), compact(inv_mass_), compact(inv_inertia_), compact(temperature_);
   compact(material_), compact(id_);
   std::vector<ContactHistory> walls(walls_.size() * new_to_old.size());
-  for (size_t w = 0; w < walls_.size(); ++w)
-    for (size_t k = 0; k < new_to_old.size(); ++k) walls[w * new_to_old.size() + k] = wall_history_[w * n + new_to_old[k]];
+  for (size_t k = 0; k < new_to_old.size(); ++k)
+    for (size_t w = 0; w < walls_.size(); ++w) walls[k * walls_.size() + w] = wall_history_[new_to_old[k] * walls_.size() + w];
   wall_history_.swap(walls);
+  compact(wall_touching_);
   for (auto& buffer : thread_force_) buffer.resize(new_to_old.size());
   for (auto& buffer : thread_torque_) buffer.resize(new_to_old.size());
   removed_ += static_cast<long>(n - new_to_old.size());
+  damping_v_ = (setup_.damping_at_half_step ? v_ : v_predicted_).data();
+  damping_w_ = (setup_.damping_at_half_step ? w_ : w_predicted_).data();
   rebuild_list(&new_to_old);
 }
 

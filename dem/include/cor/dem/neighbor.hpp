@@ -4,6 +4,7 @@
 // hands over to the same pair in the new list (so tangential springs and the e fixed at first overlap
 // survive rebuilds). The build runs on all threads: each builds the rows of its own range of particles.
 #include <cstddef>
+#include <memory>
 #include <vector>
 
 #include "cor/dem/contact.hpp"
@@ -13,10 +14,18 @@ namespace cor::dem {
 
 class NeighborList {
  public:
+  NeighborList();
+  ~NeighborList();
+  NeighborList(NeighborList&&) noexcept;
+  NeighborList& operator=(NeighborList&&) noexcept;
+
   // new_to_old (optional): for each particle its index in the previous build, when particles were
   // removed since; the surviving pairs keep their history.
   void build(const std::vector<Vec3>& positions, const std::vector<double>& radii, double skin_m, int threads,
              const std::vector<int>* new_to_old = nullptr);
+  // The same, called by every thread of the current OpenMP team (or serially outside any team).
+  void build_in_team(const std::vector<Vec3>& positions, const std::vector<double>& radii, double skin_m,
+                     const std::vector<int>* new_to_old = nullptr);
 
   size_t size() const { return first_.size(); }
   int first(size_t pair) const { return first_[pair]; }
@@ -41,6 +50,9 @@ class NeighborList {
   std::vector<int> old_second_;
   std::vector<ContactHistory> old_history_;
   std::vector<size_t> old_row_start_;
+  std::vector<std::vector<int>> local_first_, local_second_;
+  std::vector<size_t> offset_;
+  std::unique_ptr<Grid> grid_;
   long builds_ = 0;
 };
 

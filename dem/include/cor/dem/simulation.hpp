@@ -4,6 +4,7 @@
 // threads without races (each thread accumulates its pairs into its own force buffer; the buffers are
 // summed per particle afterwards).
 #include <cstddef>
+#include <cstdint>
 #include <exception>
 #include <memory>
 #include <optional>
@@ -96,7 +97,7 @@ class Simulation {
   size_t particle_contacts() const;
   size_t wall_contacts() const;
   const ContactHistory& wall_history(size_t wall, size_t particle) const {
-    return wall_history_[wall * x_.size() + particle];
+    return wall_history_[particle * walls_.size() + wall];
   }
   long removed_particles() const { return removed_; }
   long neighbor_builds() const { return neighbors_.builds(); }
@@ -105,19 +106,25 @@ class Simulation {
   void initialise_particles();
   void check_initial_overlaps() const;
   void choose_time_step();
-  void first_half_kick_and_drift();
-  bool list_needs_rebuild() const;
+  // The step's parts run inside one OpenMP team (or serially); each is called by every thread.
+  void step_in_team();
+  void first_half_kick_and_drift();  // sets the thread's kRebuild flag
+  void rebuild_in_team(const std::vector<int>* new_to_old = nullptr);
   void rebuild_list(const std::vector<int>* new_to_old = nullptr);
-  void compute_forces_and_finish_kick(bool kick);
+  void compute_forces_and_finish_kick(bool kick);  // sets kSuspicious: a particle non-finite or outside
+  bool any_thread_flag(int which) const;
+  int& thread_flag(int which);
   void apply_wall_forces(size_t i, Vec3& force, Vec3& torque);
   void apply_pair_forces(int thread, Vec3* force, Vec3* torque);
   void start_contact(ContactHistory& h, const ImpactInfo& impact, int thread);
-  void check_state();
+  void handle_bad_state();
   void remove_particles(const std::vector<char>& leaving);
   void rethrow_thread_errors();
 
   SimulationSetup setup_;
   std::vector<PlaneWall> walls_;
+  std::vector<Vec3> wall_normal_;     // unit normals, contiguous for the per-particle test
+  std::vector<double> wall_offset_;   // normal . point: the distance of x is normal . x - offset
   std::vector<Vec3> x_, v_, w_, f_, torque_, x_at_build_;
   // Velocities predicted at the full step (v(n+1/2) + dt/2 F(n)/m) for the damping forces, which then see
   // the velocity at the time of the positions (the modified velocity Verlet of Groot & Warren, lambda =
@@ -128,9 +135,14 @@ class Simulation {
   const Vec3* damping_w_ = nullptr;
   std::vector<double> radius_, mass_, inv_mass_, inv_inertia_, temperature_;
   std::vector<int> material_, id_;
-  std::vector<ContactHistory> wall_history_;  // [wall * N + particle]
+  std::vector<ContactHistory> wall_history_;  // [particle * walls + wall]
+  std::vector<std::uint32_t> wall_touching_;  // per particle: bit w set while it touches wall w
+  std::vector<std::uint32_t> wall_candidates_;  // per particle: walls within reach until the next rebuild
   std::vector<std::vector<Vec3>> thread_force_, thread_torque_;
   std::vector<std::exception_ptr> thread_error_;
+  static constexpr int kRebuild = 0, kSuspicious = 1;
+  static constexpr int kFlagStride = 16;  // one cache line per thread's flags
+  std::vector<int> thread_flags_;
   NeighborList neighbors_;
   double dt_ = 0, skin_ = 0, shortest_contact_time_ = 0;
   long steps_ = 0, removed_ = 0;

@@ -1,0 +1,268 @@
+#include "cor/dem/case.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <set>
+
+#include "cor/common/error.hpp"
+#include "cor/common/files.hpp"
+#include "cor/common/strings.hpp"
+#include "cor/dem/insertion.hpp"
+
+namespace cor::dem {
+
+namespace {
+
+using nlohmann::json;
+
+// Reads one JSON object: typed fields with defaults, each error naming the field's path; unknown keys
+// are refused when the reader is done.
+class Fields {
+ public:
+  Fields(const json& j, std::string where) : j_(j), where_(std::move(where)) {
+    if (!j_.is_object()) throw Error(where_ + " must be a JSON object");
+  }
+  Fields(const Fields&) = delete;
+  ~Fields() noexcept(false) {
+    if (std::uncaught_exceptions() > 0) return;
+    for (const auto& [key, value] : j_.items())
+      if (!used_.count(key)) throw Error(where_ + ": unknown field '" + key + "'");
+  }
+  bool has(const std::string& key) const { return j_.contains(key); }
+  std::string path(const std::string& key) const { return where_ + "." + key; }
+
+  const json& raw(const std::string& key) {
+    used_.insert(key);
+    if (!j_.contains(key)) throw Error(path(key) + " is required");
+    return j_.at(key);
+  }
+  double number(const std::string& key) {
+    const json& v = raw(key);
+    if (!v.is_number() || !std::isfinite(v.get<double>())) throw Error(path(key) + " must be a finite number");
+    return v.get<double>();
+  }
+  double number(const std::string& key, double fallback) { return has(key) ? number(key) : (used_.insert(key), fallback); }
+  std::optional<double> optional_number(const std::string& key) {
+    used_.insert(key);
+    return has(key) ? std::optional<double>(number(key)) : std::nullopt;
+  }
+  double positive(const std::string& key, std::optional<double> fallback = std::nullopt) {
+    const double v = fallback && !has(key) ? (used_.insert(key), *fallback) : number(key);
+    if (!(v > 0)) throw Error(path(key) + " must be > 0, got " + format_double(v));
+    return v;
+  }
+  long integer(const std::string& key, long fallback) {
+    used_.insert(key);
+    if (!has(key)) return fallback;
+    const json& v = j_.at(key);
+    if (!v.is_number_integer()) throw Error(path(key) + " must be an integer");
+    return v.get<long>();
+  }
+  bool boolean(const std::string& key, bool fallback) {
+    used_.insert(key);
+    if (!has(key)) return fallback;
+    if (!j_.at(key).is_boolean()) throw Error(path(key) + " must be true or false");
+    return j_.at(key).get<bool>();
+  }
+  std::string text(const std::string& key, const std::string& fallback) {
+    used_.insert(key);
+    if (!has(key)) return fallback;
+    if (!j_.at(key).is_string()) throw Error(path(key) + " must be a string");
+    return j_.at(key).get<std::string>();
+  }
+  std::string text(const std::string& key) {
+    raw(key);
+    return text(key, "");
+  }
+  Vec3 vec3(const std::string& key) {
+    const json& v = raw(key);
+    if (!v.is_array() || v.size() != 3 || !v[0].is_number() || !v[1].is_number() || !v[2].is_number())
+      throw Error(path(key) + " must be an array of three numbers");
+    const Vec3 out{v[0].get<double>(), v[1].get<double>(), v[2].get<double>()};
+    if (!is_finite(out)) throw Error(path(key) + " must be finite");
+    return out;
+  }
+  Vec3 vec3(const std::string& key, const Vec3& fallback) { return has(key) ? vec3(key) : (used_.insert(key), fallback); }
+
+ private:
+  const json& j_;
+  std::string where_;
+  std::set<std::string> used_;
+};
+
+// Material names in order of first use; the index is what particles and walls carry.
+struct MaterialNames {
+  std::vector<std::string> names;
+  int index(const std::string& name) {
+    for (size_t k = 0; k < names.size(); ++k)
+      if (names[k] == name) return static_cast<int>(k);
+    names.push_back(name);
+    return static_cast<int>(names.size() - 1);
+  }
+};
+
+std::filesystem::path resolve(const std::filesystem::path& base, const std::string& p) {
+  const std::filesystem::path path(p);
+  return path.is_absolute() ? path : base / path;
+}
+
+void read_domain(Fields f, SimulationSetup& s) {
+  s.domain.lo = f.vec3("lo");
+  s.domain.hi = f.vec3("hi");
+  const std::string leave = f.text("on_leave", "error");
+  if (leave != "error" && leave != "remove") throw Error(f.path("on_leave") + " must be \"error\" or \"remove\"");
+  s.leave = leave == "remove" ? LeavePolicy::remove : LeavePolicy::error;
+}
+
+void read_wall(Fields f, SimulationSetup& s, MaterialNames& materials) {
+  const std::string type = f.text("type");
+  const int material = materials.index(f.text("material", "wall"));
+  if (type == "box") {
+    auto walls = box_walls(f.vec3("lo"), f.vec3("hi"), material, f.boolean("open_top", false));
+    s.walls.insert(s.walls.end(), walls.begin(), walls.end());
+  } else if (type == "plane") {
+    s.walls.push_back({f.text("name", "plane" + std::to_string(s.walls.size())), f.vec3("point"), f.vec3("normal"), material});
+  } else {
+    throw Error(f.path("type") + " must be \"box\" or \"plane\", got \"" + type + "\"");
+  }
+}
+
+std::vector<Vec3> lattice_positions(Fields& f) {
+  LatticeSpec lattice;
+  lattice.spacing_m = f.positive("spacing_m");
+  lattice.origin_fraction = f.vec3("origin", {0.5, 0.5, 0.5});
+  lattice.region_lo = f.vec3("region_lo");
+  lattice.region_hi = f.vec3("region_hi");
+  std::vector<Vec3> points = lattice_points(lattice);
+  if (f.has("perturbation")) {
+    Fields p(f.raw("perturbation"), f.path("perturbation"));
+    const Vec3 amplitude = p.vec3("amplitude_m");
+    const std::string generator = p.text("generator", "mt19937");
+    const long seed = p.integer("seed", 1);
+    if (generator == "lammps") perturb_lammps(points, amplitude, static_cast<std::int32_t>(seed));
+    else if (generator == "mt19937") perturb_mt19937(points, amplitude, static_cast<std::uint64_t>(seed));
+    else throw Error(p.path("generator") + " must be \"lammps\" or \"mt19937\"");
+  }
+  return points;
+}
+
+void read_particle_group(Fields f, const std::filesystem::path& base, SimulationSetup& s, MaterialNames& materials) {
+  Particle p;
+  p.density_kg_m3 = f.positive("density_kg_m3");
+  p.material = materials.index(f.text("material", "particle"));
+  p.temperature_K = f.number("temperature_K", 0.0);
+  p.velocity = f.vec3("velocity_mps", {});
+  const double radius = 0.5 * f.positive("diameter_m");
+  const std::string insert = f.text("insert");
+  if (insert == "lattice") {
+    for (const Vec3& at : lattice_positions(f)) {
+      p.position = at;
+      p.radius_m = radius;
+      s.particles.push_back(p);
+    }
+  } else if (insert == "file") {
+    for (const PositionRow& row : read_positions(resolve(base, f.text("path")))) {
+      p.position = row.position;
+      p.radius_m = row.radius_m > 0 ? row.radius_m : radius;
+      s.particles.push_back(p);
+    }
+  } else {
+    throw Error(f.path("insert") + " must be \"lattice\" or \"file\", got \"" + insert + "\"");
+  }
+}
+
+void read_contact(Fields f, SimulationSetup& s) {
+  ContactParameters& c = s.contact;
+  c.kn_N_per_m = f.number("kn_N_per_m");
+  c.kt_N_per_m = f.has("kt_N_per_m") ? f.number("kt_N_per_m") : f.number("kt_over_kn", 2.0 / 7.0) * c.kn_N_per_m;
+  if (f.has("kt_N_per_m")) f.number("kt_over_kn", 0.0);  // both given: kt_N_per_m wins; mark as read
+  c.mu = f.number("mu");
+  c.e_t = f.optional_number("e_t");
+  c.eta_t_over_eta_n = f.number("eta_t_over_eta_n", 0.5);
+  s.damping_at_half_step = f.boolean("damping_at_half_step", false);
+  c.validate();
+}
+
+RestitutionSpec read_restitution(Fields f, const std::filesystem::path& base) {
+  RestitutionSpec r;
+  r.kind = f.text("kind");
+  const auto kinds = restitution_kinds();
+  if (std::find(kinds.begin(), kinds.end(), r.kind) == kinds.end())
+    throw Error(f.path("kind") + ": unknown restitution kind '" + r.kind + "' (known: constant, table, thornton)");
+  if (r.kind == "constant") r.constant_e = f.number("e");
+  if (f.has("table")) r.table = resolve(base, f.text("table"));
+  if (f.has("materials_file")) r.materials_file = resolve(base, f.text("materials_file"));
+  r.low_speed.e_max = f.number("e_max", r.low_speed.e_max);
+  r.low_speed.slow_speed_mps = f.number("slow_speed_mps", r.low_speed.slow_speed_mps);
+  return r;
+}
+
+void read_time(Fields f, Case& c) {
+  SimulationSetup& s = c.setup;
+  s.dt_s = f.optional_number("dt_s");
+  s.steps_per_contact = f.positive("steps_per_contact", s.steps_per_contact);
+  if (f.has("steps") == f.has("duration_s")) throw Error(f.path("steps") + ": give exactly one of steps and duration_s");
+  if (f.has("steps")) {
+    c.steps = f.integer("steps", 0);
+    if (c.steps <= 0) throw Error(f.path("steps") + " must be > 0");
+  } else {
+    c.duration_s = f.positive("duration_s");
+  }
+}
+
+OutputSpec read_output(Fields f) {
+  OutputSpec o;
+  if (f.has("directory")) o.directory = f.text("directory");
+  o.series_every = f.integer("series_every", o.series_every);
+  o.snapshot_every = f.integer("snapshot_every", o.snapshot_every);
+  o.snapshots = f.boolean("snapshots", o.snapshots);
+  if (o.series_every <= 0 || o.snapshot_every < 0) throw Error("output.series_every must be > 0 and snapshot_every >= 0");
+  return o;
+}
+
+}  // namespace
+
+Case case_from_json(const json& j, const std::filesystem::path& base, const std::string& name) {
+  Case c;
+  c.name = name;
+  MaterialNames materials;
+  {
+    Fields f(j, "case");
+    c.description = f.text("description", "");
+    read_domain(Fields(f.raw("domain"), "domain"), c.setup);
+    c.setup.gravity = f.vec3("gravity_mps2", {0, 0, -9.81});
+    for (const json& wall : f.has("walls") ? f.raw("walls") : json::array()) read_wall(Fields(wall, "walls[]"), c.setup, materials);
+    const json& groups = f.raw("particles");
+    if (!groups.is_array() || groups.empty()) throw Error("case.particles must be a non-empty array of groups");
+    for (const json& group : groups) read_particle_group(Fields(group, "particles[]"), base, c.setup, materials);
+    read_contact(Fields(f.raw("contact"), "contact"), c.setup);
+    c.restitution = read_restitution(Fields(f.raw("restitution"), "restitution"), base);
+    read_time(Fields(f.raw("time"), "time"), c);
+    if (f.has("neighbor")) {
+      Fields n(f.raw("neighbor"), "neighbor");
+      c.setup.skin_m = n.optional_number("skin_m");
+    }
+    c.setup.overlap_tolerance = f.number("overlap_tolerance", c.setup.overlap_tolerance);
+    c.setup.threads = static_cast<int>(f.integer("threads", 0));
+    c.output = f.has("output") ? read_output(Fields(f.raw("output"), "output")) : OutputSpec{};
+  }
+  c.setup.material_names = materials.names.empty() ? std::vector<std::string>{"particle"} : materials.names;
+  c.setup.restitution = make_restitution(c.restitution, c.setup.material_names);
+  return c;
+}
+
+Case load_case(const std::filesystem::path& path) {
+  json j;
+  try {
+    j = json::parse(read_text_file(path));
+  } catch (const json::parse_error& e) {
+    throw Error(path.string() + ": not valid JSON: " + e.what());
+  }
+  try {
+    return case_from_json(j, path.parent_path(), path.stem().string());
+  } catch (const Error& e) {
+    throw Error(path.string() + ": " + e.what());
+  }
+}
+
+}  // namespace cor::dem

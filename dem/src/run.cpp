@@ -1,0 +1,118 @@
+#include "cor/dem/run.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "cor/common/error.hpp"
+#include "cor/common/files.hpp"
+#include "cor/common/progress.hpp"
+#include "cor/common/strings.hpp"
+#include "cor/dem/output.hpp"
+
+namespace cor::dem {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+class Outputs {
+ public:
+  Outputs(std::filesystem::path dir, const OutputSpec& spec) : dir_(std::move(dir)), spec_(spec) {
+    ensure_directory(dir_);
+    if (spec_.snapshots) ensure_directory(dir_ / "snapshots");
+  }
+
+  void observe(const Simulation& sim, bool last) {
+    if (last || sim.steps() % spec_.series_every == 0) series_.record(sim);
+    const bool snapshot_due = spec_.snapshot_every > 0 ? sim.steps() % spec_.snapshot_every == 0 : sim.steps() == 0;
+    if (spec_.snapshots && (last || snapshot_due) && (snapshots_.empty() || snapshots_.back().time_s != sim.time())) {
+      char name[64];
+      std::snprintf(name, sizeof name, "snapshots/snapshot_%09ld.h5", sim.steps());
+      write_snapshot_hdf5(dir_ / name, sim);
+      snapshots_.push_back({name, sim.time(), sim.size()});
+      write_xdmf(dir_ / "snapshots.xdmf", snapshots_);  // the index always lists complete files only
+    }
+  }
+  void save_series() const { series_.save(dir_ / "series.csv"); }
+  const SeriesRecorder& series() const { return series_; }
+
+ private:
+  std::filesystem::path dir_;
+  OutputSpec spec_;
+  SeriesRecorder series_;
+  std::vector<SnapshotIndexEntry> snapshots_;
+};
+
+nlohmann::json summary_of(const Case& c, const Simulation& sim, double wall_s, double setup_s, long steps_done) {
+  double sum_z = 0, max_z = -1e300;
+  for (const Vec3& p : sim.positions()) sum_z += p.z, max_z = std::max(max_z, p.z);
+  const double n = static_cast<double>(sim.size());
+  const Energies e = sim.energies();
+  return {{"case", c.name},
+          {"status", "completed"},
+          {"particles", sim.size()},
+          {"steps", steps_done},
+          {"dt_s", sim.dt()},
+          {"time_s", sim.time()},
+          {"shortest_contact_time_s", sim.shortest_contact_time()},
+          {"threads", sim.threads()},
+          {"wall_s", wall_s},
+          {"setup_s", setup_s},
+          {"particle_steps_per_s", wall_s > 0 ? n * static_cast<double>(steps_done) / wall_s : 0.0},
+          {"final_mean_z_m", n > 0 ? sum_z / n : 0.0},
+          {"final_max_z_m", n > 0 ? max_z : 0.0},
+          {"final_kinetic_translational_J", e.translational_J},
+          {"final_kinetic_rotational_J", e.rotational_J},
+          {"neighbor_builds", sim.neighbor_builds()},
+          {"removed_particles", sim.removed_particles()},
+          {"restitution", sim.restitution().description()}};
+}
+
+void save_summary(const nlohmann::json& summary, const std::filesystem::path& dir, const RunOptions& options) {
+  const std::string text = summary.dump(2) + "\n";
+  write_file_atomic(dir / "summary.json", text);
+  if (options.summary) write_file_atomic(*options.summary, text);
+}
+
+}  // namespace
+
+nlohmann::json run_case(Case c, const RunOptions& options) {
+  const Clock::time_point setup_start = Clock::now();
+  Simulation sim(std::move(c.setup));
+  const long steps = c.steps > 0 ? c.steps : static_cast<long>(std::ceil(*c.duration_s / sim.dt() - 1e-9));
+  Outputs outputs(options.out_dir, c.output);
+  outputs.observe(sim, false);
+  const double setup_s = seconds_since(setup_start);
+
+  Progress progress("dem " + c.name, static_cast<size_t>(steps), options.progress, "steps");
+  const Clock::time_point start = Clock::now();
+  long done = 0;
+  try {
+    for (; done < steps; ++done) {
+      sim.step();
+      outputs.observe(sim, done + 1 == steps);
+      if ((done & 1023) == 0) progress.update(static_cast<size_t>(done));
+    }
+  } catch (const Error& e) {
+    progress.finish();
+    nlohmann::json summary = summary_of(c, sim, seconds_since(start), setup_s, done);
+    summary["status"] = "failed";
+    summary["error"] = e.what();
+    outputs.save_series();
+    save_summary(summary, options.out_dir, options);
+    throw;
+  }
+  progress.finish();
+  const double wall_s = seconds_since(start);
+  outputs.save_series();
+  nlohmann::json summary = summary_of(c, sim, wall_s, setup_s, done);
+  save_summary(summary, options.out_dir, options);
+  return summary;
+}
+
+}  // namespace cor::dem

@@ -1,0 +1,120 @@
+// Case files, insertion and the neighbour list.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+#include <set>
+
+#include "cor/common/error.hpp"
+#include "cor/dem/case.hpp"
+#include "cor/dem/insertion.hpp"
+#include "cor/dem/neighbor.hpp"
+
+using namespace cor::dem;
+
+// The peer benchmark starts from LIGGGHTS's own initial state. Reference values from the peer's
+// `write_dump all custom init.dump id type radius x y z` (format %.17g) after create_atoms/displace_atoms
+// of ../shared/bench/peers/liggghts_settle.in: 7840 atoms; atom 1 at (0.0032342672742131482,
+// 0.0027300777003774783, 0.0092159102442748442); sums of x, y, z 329.318602767821, 329.2447187758787,
+// 987.8172662076597; highest z 0.24339622822850768. 7839 of the 7840 dump positions agree bit for bit,
+// one differs by one ulp, so the sums agree to ~1e-15 relative.
+TEST(Insertion, LammpsLatticeAndPerturbationReproduceThePeer) {
+  const Case c = load_case(COR_SOURCE_DIR "/data_samples/dem/peer_settle.json");
+  const auto& particles = c.setup.particles;
+  ASSERT_EQ(particles.size(), 7840u);
+  double sx = 0, sy = 0, sz = 0, top = 0;
+  bool found_first = false;
+  for (const Particle& p : particles) {
+    sx += p.position.x, sy += p.position.y, sz += p.position.z, top = std::max(top, p.position.z);
+    found_first |= p.position.x == 0.0032342672742131482 && p.position.y == 0.0027300777003774783 &&
+                   p.position.z == 0.0092159102442748442;
+  }
+  EXPECT_TRUE(found_first);
+  EXPECT_NEAR(sx, 329.318602767821, 1e-11);
+  EXPECT_NEAR(sy, 329.2447187758787, 1e-11);
+  EXPECT_NEAR(sz, 987.8172662076597, 1e-11);
+  EXPECT_DOUBLE_EQ(top, 0.24339622822850768);
+  EXPECT_EQ(c.setup.walls.size(), 5u);
+  EXPECT_EQ(c.steps, 40000);
+}
+
+TEST(Case, RefusesUnknownFieldsAndBadValues) {
+  const nlohmann::json good = nlohmann::json::parse(R"({
+    "domain": {"lo": [0, 0, 0], "hi": [0.1, 0.1, 0.1]},
+    "walls": [{"type": "box", "lo": [0, 0, 0], "hi": [0.1, 0.1, 0.1], "material": "steel"}],
+    "particles": [{"insert": "lattice", "spacing_m": 0.01, "region_lo": [0, 0, 0], "region_hi": [0.1, 0.1, 0.1],
+                   "diameter_m": 0.004, "density_kg_m3": 2500}],
+    "contact": {"kn_N_per_m": 1e4, "mu": 0.3},
+    "restitution": {"kind": "constant", "e": 0.9},
+    "time": {"steps": 10}})");
+  EXPECT_EQ(case_from_json(good, ".", "good").setup.particles.size(), 1000u);
+  auto fails_with = [&](const std::string& pointer, const nlohmann::json& value, const std::string& message) {
+    nlohmann::json j = good;
+    j[nlohmann::json::json_pointer(pointer)] = value;
+    try {
+      case_from_json(j, ".", "bad");
+      ADD_FAILURE() << pointer << " accepted";
+    } catch (const cor::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+    }
+  };
+  fails_with("/contact/kn_N_per_m", 0, "normal stiffness");
+  fails_with("/contact/kn_N_per_m", -5, "normal stiffness");
+  fails_with("/contact/mu", -0.1, "mu must be >= 0");
+  fails_with("/restitution/e", 1.2, "(0, 1]");
+  fails_with("/restitution/e", 0, "(0, 1]");
+  fails_with("/restitution/kind", "magic", "unknown restitution kind");
+  fails_with("/contact/kn", 1e4, "unknown field 'kn'");
+  fails_with("/time/stepz", 3, "unknown field");
+  fails_with("/particles/0/insert", "cloud", "must be \"lattice\" or \"file\"");
+  nlohmann::json table = good;
+  table["restitution"] = {{"kind", "table"}};
+  table["particles"][0]["material"] = "unobtainium";
+  try {
+    case_from_json(table, ".", "bad");
+    ADD_FAILURE() << "unknown material accepted";
+  } catch (const cor::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("unobtainium"), std::string::npos) << e.what();
+  }
+}
+
+// The Verlet list must hold exactly the pairs within r_i + r_j + skin (checked against all pairs).
+TEST(NeighborList, MatchesBruteForce) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0, 0.05), r(0.0005, 0.002);
+  std::vector<Vec3> x(3000);
+  std::vector<double> radii(x.size());
+  for (size_t i = 0; i < x.size(); ++i) x[i] = {u(rng), u(rng), 0.3 * u(rng)}, radii[i] = r(rng);
+  const double skin = 0.0008;
+  for (int threads : {1, 2}) {
+    NeighborList list;
+    list.build(x, radii, skin, threads);
+    std::set<std::pair<int, int>> listed;
+    for (size_t p = 0; p < list.size(); ++p) listed.insert({list.first(p), list.second(p)});
+    EXPECT_EQ(listed.size(), list.size());
+    std::set<std::pair<int, int>> expected;
+    for (int i = 0; i < static_cast<int>(x.size()); ++i)
+      for (int j = i + 1; j < static_cast<int>(x.size()); ++j) {
+        const double cut = radii[i] + radii[j] + skin;
+        if (norm2(x[i] - x[j]) < cut * cut) expected.insert({i, j});
+      }
+    EXPECT_EQ(listed, expected) << threads << " threads";
+  }
+}
+
+// A rebuild hands each surviving pair's history over (springs and the e fixed at first overlap).
+TEST(NeighborList, RebuildKeepsHistory) {
+  std::vector<Vec3> x{{0, 0, 0}, {0.0039, 0, 0}, {0.02, 0, 0}};
+  std::vector<double> radii{0.002, 0.002, 0.002};
+  NeighborList list;
+  list.build(x, radii, 0.001, 1);
+  ASSERT_EQ(list.size(), 1u);
+  list.history(0).active = true;
+  list.history(0).e = 0.42;
+  x[2] = {0.0079, 0, 0};
+  list.build(x, radii, 0.001, 2);
+  ASSERT_EQ(list.size(), 2u);
+  EXPECT_TRUE(list.history(0).active);
+  EXPECT_DOUBLE_EQ(list.history(0).e, 0.42);
+  EXPECT_FALSE(list.history(1).active);
+}
