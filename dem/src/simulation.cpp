@@ -396,12 +396,15 @@ void Simulation::apply_wall_forces(size_t i, Vec3& force, Vec3& torque) {
 }
 
 void Simulation::apply_pair_forces(int thread, Vec3* force, Vec3* torque) {
-  const size_t pairs = neighbors_.size();
-  const size_t begin = pairs * thread / threads_, end = pairs * (thread + 1) / threads_;
+  const long pairs = static_cast<long>(neighbors_.size());
   const int* first = neighbors_.first_data();
   const int* second = neighbors_.second_data();
   ContactHistory* history = neighbors_.history_data();
-  for (size_t p = begin; p < end; ++p) {
+  // Contacts cluster (the bed at the bottom holds nearly all of them, the listed pairs above are mostly
+  // apart), so equal static shares would leave one thread waiting: chunks are handed out dynamically,
+  // which the per-thread force buffers allow.
+#pragma omp for schedule(dynamic, 512) nowait
+  for (long p = 0; p < pairs; ++p) {
     const int i = first[p], j = second[p];
     const Vec3 d = x_[i] - x_[j];
     const double r2 = norm2(d);
