@@ -30,8 +30,9 @@ include(cmake/CorHelpers.cmake)
 
 add_subdirectory(common)
 # Modules; each is optional until it exists (they arrive issue by issue).
+set(COR_SKIP_MODULES "" CACHE STRING "Modules not to build (e.g. cfd)")
 foreach(module tracker fitting dem cfd)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt AND NOT module IN_LIST COR_SKIP_MODULES)
     add_subdirectory(${module})
   endif()
 endforeach()

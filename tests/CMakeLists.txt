@@ -1,5 +1,5 @@
 foreach(module common tracker fitting dem cfd app)
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt AND NOT module IN_LIST COR_SKIP_MODULES)
     add_subdirectory(${module})
   endif()
 endforeach()

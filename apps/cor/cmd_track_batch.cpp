@@ -37,6 +37,7 @@ void run_track_batch(const BatchArgs& args) {
   BatchResult result = run_batch(experiments, args.out, options);
   progress.finish();
   write_dataset_csv(result, std::filesystem::path(args.out) / "dataset.csv");
+  write_dataset_hdf5(result, std::filesystem::path(args.out) / "dataset.h5");
   std::printf("%-28s %-10s %-10s %7s %8s %s\n", "experiment", "particle", "plate", "bounces", "status", "COR");
   for (const auto& o : result.outcomes) {
     std::string cors;
@@ -46,7 +47,7 @@ void run_track_batch(const BatchArgs& args) {
                 o.experiment.plate.c_str(), o.bounces.size(), o.ok ? (o.skipped ? "skipped" : "ok") : "FAILED",
                 cors.c_str());
   }
-  std::printf("dataset: %s/dataset.csv\n", args.out.c_str());
+  std::printf("dataset: %s/dataset.csv (and dataset.h5)\n", args.out.c_str());
   if (result.failed())
     throw cor::Error(std::to_string(result.failed()) + " of " + std::to_string(experiments.size()) +
                      " experiments failed (see above)");

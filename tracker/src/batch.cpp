@@ -9,6 +9,7 @@
 #include "cor/common/csv.hpp"
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
+#include "cor/common/hdf5.hpp"
 #include "cor/common/strings.hpp"
 
 namespace cor::tracker {
@@ -181,6 +182,47 @@ void write_dataset_csv(const BatchResult& result, const fs::path& path) {
                    b.measured ? b.flags : (b.flags.empty() ? "not_measured" : b.flags)});
   }
   csv.save(path);
+}
+
+}  // namespace cor::tracker
+
+namespace cor::tracker {
+
+void write_dataset_hdf5(const BatchResult& result, const std::filesystem::path& path) {
+  using namespace cor::h5;
+  std::vector<std::string> experiment, source, particle, plate, flags;
+  std::vector<double> diameter, temperature, t, vi, vr, cor, cor_std;
+  std::vector<int> bounce;
+  for (const auto& o : result.outcomes) {
+    if (!o.ok) continue;
+    for (const auto& b : o.bounces) {
+      experiment.push_back(o.experiment.name), source.push_back(o.experiment.source.string());
+      particle.push_back(o.experiment.particle), plate.push_back(o.experiment.plate);
+      diameter.push_back(o.experiment.diameter_mm), temperature.push_back(o.experiment.temperature_K);
+      bounce.push_back(b.index), t.push_back(b.t_impact_s), vi.push_back(b.v_impact_mps), vr.push_back(b.v_rebound_mps);
+      cor.push_back(b.cor), cor_std.push_back(b.cor_std);
+      flags.push_back(b.measured ? b.flags : (b.flags.empty() ? "not_measured" : b.flags));
+    }
+  }
+  h5::write_file(path, [&](hid_t file) {
+    write_string_attribute(file, "format", "cor.dataset");
+    write_double_attribute(file, "format_version", 1);
+    write_string_attribute(file, "program", "cor " COR_VERSION);
+    Handle g = group(file, "dataset");
+    write_strings(g, "experiment", experiment);
+    write_strings(g, "source", source);
+    write_strings(g, "particle", particle);
+    write_strings(g, "plate", plate);
+    write_doubles(g, "diameter_mm", diameter);
+    write_doubles(g, "temperature_K", temperature);
+    write_ints(g, "bounce", bounce);
+    write_doubles(g, "t_impact_s", t);
+    write_doubles(g, "v_impact_mps", vi);
+    write_doubles(g, "v_rebound_mps", vr);
+    write_doubles(g, "cor", cor);
+    write_doubles(g, "cor_std", cor_std);
+    write_strings(g, "flags", flags);
+  });
 }
 
 }  // namespace cor::tracker

@@ -7,14 +7,20 @@
 
 #include "cor/common/error.hpp"
 #include "cor/common/strings.hpp"
+#include "cor/tracker/camera_sources.hpp"
 
 namespace cor::tracker {
 namespace fs = std::filesystem;
 
 namespace {
-bool is_image_file(const fs::path& p) {
+std::string lower_extension(const fs::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext;
+}
+
+bool is_image_file(const fs::path& p) {
+  const std::string ext = lower_extension(p);
   return ext == ".png" || ext == ".bmp" || ext == ".tif" || ext == ".tiff" || ext == ".jpg" || ext == ".jpeg";
 }
 }  // namespace
@@ -77,7 +83,14 @@ cv::Mat FolderSource::read(size_t i) const {
 }
 
 std::unique_ptr<FrameSource> open_source(const fs::path& path) {
-  return std::make_unique<FolderSource>(path);
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw Error(path.string() + ": no such file or directory");
+  if (fs::is_directory(path, ec)) return std::make_unique<FolderSource>(path);
+  const std::string ext = lower_extension(path);
+  if (ext == ".cih" || ext == ".cihx") return std::make_unique<MrawSource>(path);
+  if (ext == ".mraw") return std::make_unique<MrawSource>(photron_header_for(path));
+  if (ext == ".tif" || ext == ".tiff") return std::make_unique<TiffStackSource>(path);
+  return std::make_unique<VideoSource>(path);
 }
 
 }  // namespace cor::tracker

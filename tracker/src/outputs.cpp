@@ -5,6 +5,7 @@
 
 #include "cor/common/csv.hpp"
 #include "cor/common/files.hpp"
+#include "cor/common/hdf5.hpp"
 #include "cor/common/plot.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/tracker/track.hpp"
@@ -109,6 +110,69 @@ nlohmann::json summary_json(const TrackResult& r) {
   return j;
 }
 
+// track.h5: the same content as the CSV files, one 1-D array per column (layout in README).
+void write_track_hdf5(const TrackResult& r, const fs::path& path) {
+  using namespace cor::h5;
+  h5::write_file(path, [&](hid_t file) {
+    write_string_attribute(file, "format", "cor.track");
+    write_double_attribute(file, "format_version", 1);
+    write_string_attribute(file, "program", "cor " COR_VERSION);
+    write_string_attribute(file, "created_utc", utc_now());
+    write_string_attribute(file, "source", r.source);
+    write_double_attribute(file, "fps", r.fps);
+    write_string_attribute(file, "settings_json", r.settings.dump());
+    write_double_attribute(file, "scale_mm_per_px", r.scale.used_mm_per_px);
+    write_string_attribute(file, "scale_from", r.scale.used_from);
+    auto seg_of = segment_of_detection(r);
+    std::vector<long long> frame;
+    std::vector<int> found, flags, segment;
+    std::vector<double> t, x, y, area, diameter;
+    for (size_t i = 0; i < r.detections.size(); ++i) {
+      const auto& d = r.detections[i];
+      const double nan = std::nan("");
+      frame.push_back(d.frame), t.push_back(d.t_s), found.push_back(d.found), flags.push_back(static_cast<int>(d.flags));
+      x.push_back(d.found ? d.x_px : nan), y.push_back(d.found ? d.y_px : nan);
+      area.push_back(d.found ? d.area_px : nan), diameter.push_back(d.found ? d.diameter_px : nan);
+      auto it = seg_of.find(i);
+      segment.push_back(it == seg_of.end() ? -1 : it->second);
+    }
+    Handle traj = group(file, "trajectory");
+    write_int64s(traj, "frame", frame);
+    write_doubles(traj, "t_s", t);
+    write_doubles(traj, "x_px", x);
+    write_doubles(traj, "y_px", y);
+    write_doubles(traj, "area_px", area);
+    write_doubles(traj, "diameter_px", diameter);
+    write_ints(traj, "found", found);
+    write_ints(traj, "segment", segment);
+    write_ints(traj, "flags", flags);
+    write_string_attribute(traj, "flag_bits", "1 no_particle, 2 touches_plate, 4 touches_border, 8 second_particle, "
+                                              "16 unreadable, 32 fit_outlier, 64 in_contact");
+    Handle bounces = group(file, "bounces");
+    auto column = [&](const char* name, auto get) {
+      std::vector<double> v;
+      for (const auto& b : r.bounces) v.push_back(get(b));
+      write_doubles(bounces, name, v);
+    };
+    std::vector<int> index, measured;
+    std::vector<std::string> bounce_flags;
+    for (const auto& b : r.bounces) index.push_back(b.index), measured.push_back(b.measured), bounce_flags.push_back(b.flags);
+    write_ints(bounces, "bounce", index);
+    column("t_impact_s", [](const Bounce& b) { return b.t_impact_s; });
+    column("v_impact_mps", [](const Bounce& b) { return b.v_impact_mps; });
+    column("v_rebound_mps", [](const Bounce& b) { return b.v_rebound_mps; });
+    column("cor", [](const Bounce& b) { return b.cor; });
+    column("cor_std", [](const Bounce& b) { return b.cor_std; });
+    column("v_impact_std_mps", [](const Bounce& b) { return b.v_impact_std_mps; });
+    column("v_rebound_std_mps", [](const Bounce& b) { return b.v_rebound_std_mps; });
+    column("vx_impact_mps", [](const Bounce& b) { return b.vx_impact_mps; });
+    column("vx_rebound_mps", [](const Bounce& b) { return b.vx_rebound_mps; });
+    column("impact_angle_deg", [](const Bounce& b) { return b.impact_angle_deg; });
+    write_ints(bounces, "measured", measured);
+    write_strings(bounces, "flags", bounce_flags);
+  });
+}
+
 void write_plot(const TrackResult& r, const fs::path& path) {
   const bool scaled = r.scale.used_mm_per_px > 0;
   const double k = scaled ? r.scale.used_mm_per_px : 1.0;
@@ -153,6 +217,7 @@ void write_track_outputs(const TrackResult& r, const fs::path& out) {
   write_trajectory_csv(r, out / "trajectory.csv");
   write_bounces_csv(r, out / "bounces.csv");
   write_file_atomic(out / "summary.json", summary_json(r).dump(2) + "\n");
+  write_track_hdf5(r, out / "track.h5");
   write_plot(r, out / "trajectory.png");
 }
 

@@ -51,5 +51,7 @@ BatchResult run_batch(const std::vector<Experiment>& experiments, const std::fil
 
 // The dataset columns (README "Dataset format").
 void write_dataset_csv(const BatchResult& result, const std::filesystem::path& path);
+// The same as HDF5: group /dataset with one array per column.
+void write_dataset_hdf5(const BatchResult& result, const std::filesystem::path& path);
 
 }  // namespace cor::tracker

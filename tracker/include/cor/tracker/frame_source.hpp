@@ -6,6 +6,7 @@
 #include <optional>
 #include <opencv2/core.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace cor::tracker {
@@ -24,6 +25,8 @@ class FrameSource {
   // For messages: the file (and frame) that frame i comes from.
   virtual std::string describe(size_t i) const = 0;
   virtual std::string description() const = 0;
+  // What the file says about the recording (camera, shutter, bit depth...), for provenance.
+  virtual std::vector<std::pair<std::string, std::string>> metadata() const { return {}; }
 };
 
 // A folder of PNG, BMP, TIFF (8/16-bit), JPEG frames, ordered by the last number in the file name.
@@ -47,7 +50,9 @@ class FolderSource : public FrameSource {
 // Converts a decoded frame to single-channel (colour frames are averaged to grey).
 cv::Mat to_single_channel(const cv::Mat& decoded, const std::string& what);
 
-// Opens a folder of frames (later: video files, Photron .cih/.cihx).
+// Opens what `path` is: a folder of frames; a Photron .cih/.cihx header (or its .mraw); a .tif/.tiff
+// file as a stack of pages; any other file as a video. Throws cor::Error naming the path.
+// (The classes for camera files, video and TIFF stacks are in camera_sources.hpp.)
 std::unique_ptr<FrameSource> open_source(const std::filesystem::path& path);
 
 }  // namespace cor::tracker

@@ -1,0 +1,116 @@
+#pragma once
+// Frame sources beyond image folders: Photron .cih/.cihx + .mraw recordings, video files (OpenCV
+// VideoCapture) and multi-page TIFF stacks. All are random access and thread-safe for read().
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "cor/tracker/frame_source.hpp"
+
+namespace cor::tracker {
+
+// What a Photron camera header says about its .mraw file.
+struct MrawHeader {
+  std::filesystem::path header_file;  // the .cih or .cihx
+  std::filesystem::path data_file;    // the .mraw beside it
+  int width = 0, height = 0;
+  long total_frames = 0;
+  long start_frame = 0;  // the first saved frame's number in the recording
+  long frame_step = 1;   // every frame_step-th camera frame was saved ("Save Step", skipFrame)
+  double record_rate_fps = 0;
+  std::optional<double> shutter_s;
+  int storage_bits = 0;    // bits per pixel in the .mraw: 8, 12 (packed) or 16
+  int effective_bits = 0;  // significant bits of each pixel
+  bool effective_high = false;  // the significant bits are the top ones (EffectiveBit Side: Higher)
+  std::string camera;
+
+  size_t frame_bytes() const { return static_cast<size_t>(width) * height * storage_bits / 8; }
+  double full_scale() const { return static_cast<double>((1L << effective_bits) - 1); }
+};
+
+// Parses a .cih (text "key : value" lines) or .cihx (binary with an XML <cih> block) by its
+// extension and validates what the reader relies on; the data file is the same name with .mraw.
+MrawHeader read_photron_header(const std::filesystem::path& header_file);
+
+// The .cih/.cihx beside a .mraw (same name), or an error naming what was looked for.
+std::filesystem::path photron_header_for(const std::filesystem::path& mraw_file);
+
+class MappedFile;
+
+// A .mraw memory-mapped read-only: frames are decoded straight from the mapping, and the pages of a
+// decoded frame are handed back to the kernel so that a long recording never stays resident.
+class MrawSource : public FrameSource {
+ public:
+  explicit MrawSource(const std::filesystem::path& header_file);
+  ~MrawSource() override;
+  size_t size() const override { return static_cast<size_t>(header_.total_frames); }
+  long frame_number(size_t i) const override {
+    return header_.start_frame + static_cast<long>(i) * header_.frame_step;
+  }
+  cv::Mat read(size_t i) const override;
+  double full_scale() const override { return header_.full_scale(); }
+  std::optional<double> fps() const override { return header_.record_rate_fps; }
+  std::string describe(size_t i) const override;
+  std::string description() const override;
+  std::vector<std::pair<std::string, std::string>> metadata() const override;
+  const MrawHeader& header() const { return header_; }
+
+ private:
+  MrawHeader header_;
+  std::unique_ptr<MappedFile> map_;
+};
+
+// A video file through OpenCV's VideoCapture (FFmpeg, GStreamer, OpenCV's MJPEG). Decoding is
+// sequential by nature: frames are read in order with a small cache of recent frames, and a jump
+// seeks (verified; a backend that cannot seek exactly is re-opened and decoded forward).
+class VideoSource : public FrameSource {
+ public:
+  explicit VideoSource(const std::filesystem::path& file);
+  ~VideoSource() override;
+  size_t size() const override { return frames_; }
+  long frame_number(size_t i) const override { return static_cast<long>(i); }
+  cv::Mat read(size_t i) const override;
+  double full_scale() const override { return 255.0; }
+  std::optional<double> fps() const override { return fps_; }
+  std::string describe(size_t i) const override;
+  std::string description() const override { return "video " + file_.string(); }
+  std::vector<std::pair<std::string, std::string>> metadata() const override;
+
+ private:
+  struct Decoder;
+  std::filesystem::path file_;
+  size_t frames_ = 0;
+  std::optional<double> fps_;
+  std::string backend_;
+  mutable std::mutex mutex_;  // guards decoder_: VideoCapture is neither thread-safe nor random access
+  std::unique_ptr<Decoder> decoder_;
+};
+
+// A multi-page TIFF, one frame per page. Pages are decoded in chunks (OpenCV reaches page i by walking
+// the page directory from the start, so one page per call would cost O(n^2) over a long stack).
+class TiffStackSource : public FrameSource {
+ public:
+  explicit TiffStackSource(const std::filesystem::path& file);
+  size_t size() const override { return pages_; }
+  long frame_number(size_t i) const override { return static_cast<long>(i); }
+  cv::Mat read(size_t i) const override;
+  double full_scale() const override { return full_scale_; }
+  std::string describe(size_t i) const override;
+  std::string description() const override { return "TIFF stack " + file_.string(); }
+
+ private:
+  std::vector<cv::Mat> decode_pages(size_t first, size_t count) const;
+
+  std::filesystem::path file_;
+  size_t pages_ = 0;
+  size_t chunk_ = 1;
+  double full_scale_ = 255;
+  mutable std::mutex mutex_;  // guards the chunk cache
+  mutable size_t cached_first_ = 0;
+  mutable std::vector<cv::Mat> cached_;
+};
+
+}  // namespace cor::tracker

@@ -1,0 +1,362 @@
+// Photron recordings: a header (.cih text or .cihx binary with an XML block) and a headerless .mraw of
+// frames stored back to back, 8-bit, 12-bit packed MSB-first or 16-bit little-endian.
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <map>
+
+#include "cor/common/error.hpp"
+#include "cor/common/files.hpp"
+#include "cor/common/strings.hpp"
+#include "cor/tracker/camera_sources.hpp"
+
+namespace cor::tracker {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
+  return s;
+}
+
+// The header's fields under the .cih key names; the .cihx reader maps its XML paths onto them.
+using Fields = std::map<std::string, std::string>;
+
+Fields read_cih_fields(const std::string& text) {
+  Fields fields;
+  for (std::string line : split(text, '\n')) {
+    line = trim(line);
+    if (line.empty() || line[0] == '#') continue;
+    const auto colon = line.find(':');
+    if (colon == std::string::npos) continue;
+    // The first occurrence wins: later sections (viewer versions, devices) repeat nothing we need.
+    fields.emplace(trim(line.substr(0, colon)), trim(line.substr(colon + 1)));
+  }
+  return fields;
+}
+
+// The text inside the first <tag>...</tag> of `xml`, or nullopt.
+std::optional<std::string_view> xml_child(std::string_view xml, const std::string& tag) {
+  const std::string open = "<" + tag + ">", close = "</" + tag + ">";
+  const auto begin = xml.find(open);
+  if (begin == std::string_view::npos) return std::nullopt;
+  const auto end = xml.find(close, begin + open.size());
+  if (end == std::string_view::npos) return std::nullopt;
+  return xml.substr(begin + open.size(), end - begin - open.size());
+}
+
+// Follows a path of nested elements ("recordInfo/recordRate"): the same names occur in several
+// sections (deviceInfo has its own recordRate and resolution), so the path picks the right one.
+std::optional<std::string> xml_value(std::string_view xml, const std::string& path) {
+  std::optional<std::string_view> node = xml;
+  for (const auto& tag : split(path, '/')) {
+    node = xml_child(*node, tag);
+    if (!node) return std::nullopt;
+  }
+  return trim(*node);
+}
+
+Fields read_cihx_fields(const std::string& bytes, const fs::path& file) {
+  const auto begin = bytes.find("<cih>");
+  const auto end = bytes.find("</cih>", begin == std::string::npos ? 0 : begin);
+  if (begin == std::string::npos || end == std::string::npos)
+    throw Error(file.string() + ": not a Photron .cihx header (no <cih>...</cih> XML block)");
+  const std::string_view xml = std::string_view(bytes).substr(begin, end - begin);
+  static constexpr std::pair<const char*, const char*> kMap[] = {
+      {"Record Rate(fps)", "recordInfo/recordRate"},
+      {"Shutter Speed(s)", "recordInfo/shutterSpeed"},
+      {"Shutter Type2(nsec)", "recordInfo/shutterSpeedNsec"},
+      {"Total Frame", "frameInfo/totalFrame"},
+      {"Start Frame", "frameInfo/startFrame"},
+      {"Save Step", "frameInfo/skipFrame"},
+      {"Image Width", "imageDataInfo/resolution/width"},
+      {"Image Height", "imageDataInfo/resolution/height"},
+      {"Color Type", "imageDataInfo/colorInfo/type"},
+      {"Color Bit", "imageDataInfo/colorInfo/bit"},
+      {"EffectiveBit Depth", "imageDataInfo/effectiveBit/depth"},
+      {"EffectiveBit Side", "imageDataInfo/effectiveBit/side"},
+      {"File Format", "imageFileInfo/fileFormat"},
+      {"Camera Type", "deviceInfo/deviceName"},
+  };
+  Fields fields;
+  for (const auto& [key, path] : kMap)
+    if (auto value = xml_value(xml, path)) fields[key] = *value;
+  // In the XML the shutter is the denominator (50000 = 1/50000 s); the .cih writes "1/50000".
+  if (auto it = fields.find("Shutter Speed(s)"); it != fields.end()) it->second = "1/" + it->second;
+  return fields;
+}
+
+struct FieldReader {
+  const Fields& fields;
+  const fs::path& file;
+
+  std::optional<std::string> optional(const std::string& key) const {
+    auto it = fields.find(key);
+    if (it == fields.end() || it->second.empty()) return std::nullopt;
+    return it->second;
+  }
+  std::string required(const std::string& key) const {
+    auto value = optional(key);
+    if (!value) throw Error(file.string() + ": the header has no '" + key + "'");
+    return *value;
+  }
+  std::string what(const std::string& key) const { return file.string() + ": '" + key + "'"; }
+  long integer(const std::string& key) const { return parse_long(required(key), what(key)); }
+  long integer_or(const std::string& key, long fallback) const {
+    auto value = optional(key);
+    return value ? parse_long(*value, what(key)) : fallback;
+  }
+  double number(const std::string& key) const { return parse_double(required(key), what(key)); }
+};
+
+// "1/50000" or "2e-05" seconds; the nanosecond field, when present, is the exact one.
+std::optional<double> read_shutter(const FieldReader& r) {
+  if (auto ns = r.optional("Shutter Type2(nsec)")) {
+    double value = parse_double(*ns, r.what("Shutter Type2(nsec)"));
+    if (value > 0) return value * 1e-9;
+  }
+  auto text = r.optional("Shutter Speed(s)");
+  if (!text) return std::nullopt;
+  if (text->rfind("1/", 0) == 0) {
+    double denominator = parse_double(text->substr(2), r.what("Shutter Speed(s)"));
+    return denominator > 0 ? std::optional(1.0 / denominator) : std::nullopt;
+  }
+  double value = parse_double(*text, r.what("Shutter Speed(s)"));
+  return value > 0 ? std::optional(value) : std::nullopt;
+}
+
+void check_pixel_format(const FieldReader& r, MrawHeader& h) {
+  if (auto format = r.optional("File Format"); format && lower(*format) != "mraw")
+    throw Error(r.file.string() + ": file format '" + *format + "' is not supported (only MRAW)");
+  if (auto type = r.optional("Color Type")) {
+    std::string t = lower(*type);
+    if (t.find("color") != std::string::npos || t.find("colour") != std::string::npos || t.find("rgb") != std::string::npos)
+      throw Error(r.file.string() + ": colour recordings ('" + *type + "') are not supported (monochrome only)");
+  }
+  h.storage_bits = static_cast<int>(r.integer("Color Bit"));
+  if (h.storage_bits != 8 && h.storage_bits != 12 && h.storage_bits != 16)
+    throw Error(r.file.string() + ": unsupported bit depth " + std::to_string(h.storage_bits) +
+                " (8, 12 or 16 expected)");
+  h.effective_bits = static_cast<int>(r.integer_or("EffectiveBit Depth", h.storage_bits));
+  if (h.effective_bits < 1 || h.effective_bits > h.storage_bits)
+    throw Error(r.file.string() + ": effective bit depth " + std::to_string(h.effective_bits) + " does not fit in " +
+                std::to_string(h.storage_bits) + "-bit pixels");
+  const std::string side = lower(r.optional("EffectiveBit Side").value_or("Lower"));
+  if (side != "lower" && side != "higher")
+    throw Error(r.file.string() + ": effective bit side '" + side + "' is neither Lower nor Higher");
+  h.effective_high = side == "higher";
+}
+
+void check_geometry(const FieldReader& r, MrawHeader& h) {
+  h.width = static_cast<int>(r.integer("Image Width"));
+  h.height = static_cast<int>(r.integer("Image Height"));
+  if (h.width <= 0 || h.height <= 0 || h.width > 65536 || h.height > 65536)
+    throw Error(r.file.string() + ": image size " + std::to_string(h.width) + "x" + std::to_string(h.height) +
+                " is not plausible");
+  if ((static_cast<long>(h.width) * h.height * h.storage_bits) % 8 != 0)
+    throw Error(r.file.string() + ": " + std::to_string(h.width) + "x" + std::to_string(h.height) +
+                " pixels of 12 bits do not fill whole bytes");
+  h.total_frames = r.integer("Total Frame");
+  if (h.total_frames <= 0) throw Error(r.file.string() + ": the header says the recording has no frames");
+  h.start_frame = r.integer_or("Start Frame", 0);
+  h.frame_step = r.integer_or("Save Step", 1);
+  if (h.frame_step < 1) throw Error(r.file.string() + ": 'Save Step' must be at least 1");
+}
+
+MrawHeader header_from_fields(const Fields& fields, const fs::path& file) {
+  const FieldReader r{fields, file};
+  MrawHeader h;
+  h.header_file = file;
+  h.data_file = fs::path(file).replace_extension(".mraw");
+  if (!fs::exists(h.data_file)) {
+    fs::path upper = fs::path(file).replace_extension(".MRAW");
+    if (fs::exists(upper)) h.data_file = upper;
+  }
+  h.record_rate_fps = r.number("Record Rate(fps)");
+  if (!(h.record_rate_fps > 0) || !std::isfinite(h.record_rate_fps))
+    throw Error(file.string() + ": record rate " + r.required("Record Rate(fps)") + " fps is not > 0");
+  h.shutter_s = read_shutter(r);
+  h.camera = r.optional("Camera Type").value_or("");
+  check_pixel_format(r, h);
+  check_geometry(r, h);
+  return h;
+}
+
+std::string read_small_file(const fs::path& file) {
+  std::error_code ec;
+  const auto size = fs::file_size(file, ec);
+  if (ec) throw Error(file.string() + ": cannot read: " + ec.message());
+  // Headers are kilobytes; anything huge is a wrong file passed as a header.
+  if (size > (64u << 20)) throw Error(file.string() + ": too large for a camera header");
+  return read_text_file(file);
+}
+
+}  // namespace
+
+MrawHeader read_photron_header(const fs::path& header_file) {
+  if (!fs::exists(header_file)) throw Error(header_file.string() + ": no such file");
+  const std::string ext = lower(header_file.extension().string());
+  const std::string bytes = read_small_file(header_file);
+  if (ext == ".cihx") return header_from_fields(read_cihx_fields(bytes, header_file), header_file);
+  if (ext == ".cih") return header_from_fields(read_cih_fields(bytes), header_file);
+  throw Error(header_file.string() + ": not a Photron header (.cih or .cihx expected)");
+}
+
+fs::path photron_header_for(const fs::path& mraw_file) {
+  for (const char* ext : {".cihx", ".cih", ".CIHX", ".CIH"}) {
+    fs::path candidate = fs::path(mraw_file).replace_extension(ext);
+    if (fs::exists(candidate)) return candidate;
+  }
+  throw Error(mraw_file.string() + ": no camera header beside it (expected " +
+              fs::path(mraw_file).replace_extension(".cihx").string() + " or .cih)");
+}
+
+// Owns a read-only mapping; munmap on destruction.
+class MappedFile {
+ public:
+  explicit MappedFile(const fs::path& file) {
+    const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) throw Error(file.string() + ": cannot open: " + std::strerror(errno));
+    struct stat st {};
+    if (::fstat(fd, &st) != 0) {
+      const int err = errno;
+      ::close(fd);
+      throw Error(file.string() + ": cannot stat: " + std::strerror(err));
+    }
+    size_ = static_cast<size_t>(st.st_size);
+    if (size_ > 0) {
+      void* p = ::mmap(nullptr, size_, PROT_READ, MAP_SHARED, fd, 0);
+      const int err = errno;
+      ::close(fd);  // the mapping keeps the file alive
+      if (p == MAP_FAILED) throw Error(file.string() + ": cannot memory-map: " + std::strerror(err));
+      data_ = static_cast<const unsigned char*>(p);
+      ::madvise(const_cast<unsigned char*>(data_), size_, MADV_SEQUENTIAL);
+    } else {
+      ::close(fd);
+    }
+  }
+  ~MappedFile() {
+    if (data_) ::munmap(const_cast<unsigned char*>(data_), size_);
+  }
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+
+  const unsigned char* data() const { return data_; }
+  size_t size() const { return size_; }
+
+  // Drops the pages of [offset, offset + length) from this process (they stay in the page cache), so
+  // that the resident size stays small over a recording of gigabytes. Pages shared with a neighbouring
+  // frame that another thread is decoding are simply faulted in again.
+  void release(size_t offset, size_t length) const {
+    static const size_t page = static_cast<size_t>(::sysconf(_SC_PAGESIZE));
+    const size_t begin = offset / page * page;
+    const size_t end = std::min(size_, offset + length);
+    if (end > begin) ::madvise(const_cast<unsigned char*>(data_) + begin, end - begin, MADV_DONTNEED);
+  }
+
+ private:
+  const unsigned char* data_ = nullptr;
+  size_t size_ = 0;
+};
+
+namespace {
+
+std::string size_text(const MrawHeader& h) {
+  return std::to_string(h.width) + "x" + std::to_string(h.height) + " " + std::to_string(h.storage_bits) + "-bit (" +
+         std::to_string(h.frame_bytes()) + " bytes each)";
+}
+
+void check_data_size(const MrawHeader& h, size_t actual) {
+  const size_t expected = h.frame_bytes() * static_cast<size_t>(h.total_frames);
+  if (actual == expected) return;
+  const double frames = static_cast<double>(actual) / static_cast<double>(h.frame_bytes());
+  const std::string detail = "the header " + h.header_file.filename().string() + " says " +
+                             std::to_string(h.total_frames) + " frames of " + size_text(h) + " = " +
+                             std::to_string(expected) + " bytes, the file has " + std::to_string(actual) +
+                             " bytes (" + format_sig(frames, 6) + " frames)";
+  if (actual < expected) throw Error(h.data_file.string() + ": truncated: " + detail);
+  throw Error(h.data_file.string() + ": does not match its header: " + detail);
+}
+
+// 12-bit packed, MSB first: bytes b0 b1 b2 hold p0 = b0<<4 | b1>>4 and p1 = (b1&0xF)<<8 | b2.
+void unpack12(const unsigned char* in, uint16_t* out, size_t pixels) {
+  for (size_t k = 0; k + 1 < pixels; k += 2, in += 3) {
+    out[k] = static_cast<uint16_t>((in[0] << 4) | (in[1] >> 4));
+    out[k + 1] = static_cast<uint16_t>(((in[1] & 0x0F) << 8) | in[2]);
+  }
+}
+
+// Little-endian on disk whatever the host is.
+void unpack16(const unsigned char* in, uint16_t* out, size_t pixels, int shift) {
+  for (size_t k = 0; k < pixels; ++k, in += 2) out[k] = static_cast<uint16_t>((in[0] | (in[1] << 8)) >> shift);
+}
+
+}  // namespace
+
+MrawSource::MrawSource(const fs::path& header_file) : header_(read_photron_header(header_file)) {
+  if (!fs::exists(header_.data_file))
+    throw Error(header_file.string() + ": its data file " + header_.data_file.string() + " does not exist");
+  map_ = std::make_unique<MappedFile>(header_.data_file);
+  check_data_size(header_, map_->size());
+}
+
+MrawSource::~MrawSource() = default;
+
+cv::Mat MrawSource::read(size_t i) const {
+  if (i >= size()) throw Error(describe(i) + ": no such frame (the recording has " + std::to_string(size()) + ")");
+  const MrawHeader& h = header_;
+  const size_t bytes = h.frame_bytes(), offset = i * bytes;
+  const unsigned char* in = map_->data() + offset;
+  const size_t pixels = static_cast<size_t>(h.width) * h.height;
+  // Higher: the significant bits are at the top of the stored word; shift them down to 0..2^bits-1.
+  const int shift = h.effective_high ? h.storage_bits - h.effective_bits : 0;
+  cv::Mat out(h.height, h.width, h.storage_bits == 8 ? CV_8U : CV_16U);
+  if (h.storage_bits == 8) {
+    std::memcpy(out.data, in, pixels);
+    if (shift) out.forEach<uint8_t>([shift](uint8_t& v, const int*) { v = static_cast<uint8_t>(v >> shift); });
+  } else if (h.storage_bits == 12) {
+    auto* o = out.ptr<uint16_t>();
+    unpack12(in, o, pixels);
+    if (shift) for (size_t k = 0; k < pixels; ++k) o[k] = static_cast<uint16_t>(o[k] >> shift);
+  } else {
+    unpack16(in, out.ptr<uint16_t>(), pixels, shift);
+  }
+  map_->release(offset, bytes);
+  return out;
+}
+
+std::string MrawSource::describe(size_t i) const {
+  return header_.data_file.string() + " frame " + std::to_string(i) + " (#" + std::to_string(frame_number(i)) + ")";
+}
+
+std::string MrawSource::description() const { return "Photron " + header_.header_file.string(); }
+
+std::vector<std::pair<std::string, std::string>> MrawSource::metadata() const {
+  const MrawHeader& h = header_;
+  std::vector<std::pair<std::string, std::string>> m = {
+      {"format", "Photron MRAW"},
+      {"header", h.header_file.string()},
+      {"data", h.data_file.string()},
+      {"camera", h.camera},
+      {"record_rate_fps", format_double(h.record_rate_fps)},
+      {"width", std::to_string(h.width)},
+      {"height", std::to_string(h.height)},
+      {"total_frames", std::to_string(h.total_frames)},
+      {"start_frame", std::to_string(h.start_frame)},
+      {"frame_step", std::to_string(h.frame_step)},
+      {"storage_bits", std::to_string(h.storage_bits)},
+      {"effective_bits", std::to_string(h.effective_bits)},
+      {"effective_side", h.effective_high ? "Higher" : "Lower"},
+  };
+  if (h.shutter_s) m.emplace_back("shutter_s", format_double(*h.shutter_s));
+  return m;
+}
+
+}  // namespace cor::tracker

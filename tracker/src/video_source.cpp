@@ -1,0 +1,122 @@
+// Video files through OpenCV's VideoCapture. A capture decodes forward only, so random access is built
+// from sequential decoding, a cache of the most recent frames (the tracker's decode-ahead workers ask
+// for neighbouring frames slightly out of order) and verified seeks for jumps.
+#include <cmath>
+#include <deque>
+#include <opencv2/videoio.hpp>
+
+#include "cor/common/error.hpp"
+#include "cor/common/strings.hpp"
+#include "cor/tracker/camera_sources.hpp"
+
+namespace cor::tracker {
+namespace fs = std::filesystem;
+
+namespace {
+constexpr size_t kCacheFrames = 16;
+
+// FFmpeg first: it reads most containers and, unlike GStreamer, without warnings on a file it refuses.
+cv::VideoCapture open_capture(const fs::path& file) {
+  cv::VideoCapture capture;
+  for (int api : {cv::CAP_FFMPEG, cv::CAP_ANY}) {
+    try {
+      if (capture.open(file.string(), api) && capture.isOpened()) return capture;
+    } catch (const cv::Exception&) {
+      // a backend that throws on this file: try the next one
+    }
+  }
+  throw Error(file.string() + ": cannot open as a video (no installed OpenCV video backend reads it)");
+}
+
+// Counts frames by decoding when the container does not say how many it holds.
+size_t count_frames(cv::VideoCapture& capture) {
+  size_t n = 0;
+  while (capture.grab()) ++n;
+  return n;
+}
+}  // namespace
+
+struct VideoSource::Decoder {
+  fs::path file;
+  cv::VideoCapture capture;
+  size_t next = 0;  // the index the capture decodes next
+  std::deque<std::pair<size_t, cv::Mat>> recent;
+
+  const cv::Mat* cached(size_t i) const {
+    for (const auto& [index, frame] : recent)
+      if (index == i) return &frame;
+    return nullptr;
+  }
+
+  void reopen() {
+    capture = open_capture(file);
+    next = 0;
+  }
+
+  // Positions the capture at frame i: forward by decoding when the jump is short (the skipped frames
+  // are cached: a worker will ask for them), else by a seek that must land exactly, else from the start.
+  void position(size_t i) {
+    if (i >= next && i - next <= kCacheFrames) return;
+    const bool seeked = capture.set(cv::CAP_PROP_POS_FRAMES, static_cast<double>(i)) &&
+                        std::llround(capture.get(cv::CAP_PROP_POS_FRAMES)) == static_cast<long long>(i);
+    if (seeked) {
+      next = i;
+      return;
+    }
+    reopen();
+    while (next + kCacheFrames < i && capture.grab()) ++next;
+  }
+
+  void remember(size_t index, cv::Mat frame) {
+    recent.emplace_back(index, std::move(frame));
+    if (recent.size() > kCacheFrames) recent.pop_front();
+  }
+
+  cv::Mat read(size_t i, const std::string& what) {
+    if (const cv::Mat* hit = cached(i)) return hit->clone();
+    position(i);
+    while (next <= i) {
+      cv::Mat decoded;
+      if (!capture.read(decoded)) throw Error(what + ": cannot be decoded (the video ends early or is damaged)");
+      remember(next++, to_single_channel(decoded, what));
+    }
+    return recent.back().second.clone();
+  }
+};
+
+VideoSource::VideoSource(const fs::path& file) : file_(file), decoder_(std::make_unique<Decoder>()) {
+  decoder_->file = file;
+  decoder_->reopen();
+  cv::VideoCapture& capture = decoder_->capture;
+  backend_ = capture.getBackendName();
+  const double rate = capture.get(cv::CAP_PROP_FPS);
+  if (rate > 0 && std::isfinite(rate)) fps_ = rate;
+  const double count = capture.get(cv::CAP_PROP_FRAME_COUNT);
+  if (count >= 1 && std::isfinite(count)) {
+    frames_ = static_cast<size_t>(std::llround(count));
+  } else {
+    frames_ = count_frames(capture);
+    decoder_->reopen();
+  }
+  if (frames_ == 0) throw Error(file.string() + ": the video has no frames");
+  read(0);  // a file the backend opens but cannot decode is refused here, not frame by frame later
+}
+
+VideoSource::~VideoSource() = default;
+
+cv::Mat VideoSource::read(size_t i) const {
+  if (i >= frames_) throw Error(describe(i) + ": no such frame (the video has " + std::to_string(frames_) + ")");
+  std::lock_guard lock(mutex_);
+  return decoder_->read(i, describe(i));
+}
+
+std::string VideoSource::describe(size_t i) const { return file_.string() + " frame " + std::to_string(i); }
+
+std::vector<std::pair<std::string, std::string>> VideoSource::metadata() const {
+  std::vector<std::pair<std::string, std::string>> m = {
+      {"format", "video"}, {"file", file_.string()}, {"backend", backend_}, {"frames", std::to_string(frames_)}};
+  if (fps_) m.emplace_back("container_fps", format_double(*fps_));
+  return m;
+}
+
+}  // namespace cor::tracker
