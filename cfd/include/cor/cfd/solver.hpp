@@ -1,0 +1,110 @@
+#pragma once
+// Volume-averaged incompressible gas flow, Model A (MFIX's default, "set II" of Zhou et al. 2010): the
+// gas carries -eps grad p and the particles feel the pressure-gradient force -V_p grad p besides drag.
+//
+//   d(eps)/dt + div(eps u) = 0
+//   eps rho (du/dt + u.grad u) = -eps grad p + eps mu lap u + eps rho g + beta (v_s - u)
+//
+// on a staggered (MAC) grid, one fractional step per call: an explicit predictor (first-order upwind
+// convection, central viscous term) with the exchange coefficient beta implicit on the diagonal, then a
+// projection whose pressure Poisson equation div(eps^2/a grad p) = div(eps u*) + d(eps)/dt (a the momentum
+// diagonal eps rho/dt + beta) is solved by conjugate gradients with an incomplete-Cholesky preconditioner.
+// Because the same diagonal a appears in predictor and correction, a steady state satisfies the discrete
+// momentum balance exactly (no splitting error): the packed-bed pressure drop is the drag law's.
+// The viscous term keeps only eps mu lap u of div(eps tau): the grad(eps).tau part and the transposed
+// stress are dropped, as in most CFD-DEM codes (their effect is small next to drag in a dense bed).
+#include <array>
+#include <vector>
+
+#include "cor/cfd/gas.hpp"
+#include "cor/cfd/grid.hpp"
+
+namespace cor::cfd {
+
+struct SolverSettings {
+  double pressure_tolerance = 1e-10;  // relative residual |r|/|b| of the pressure solve
+  int pressure_max_iterations = 5000;
+  double max_courant = 0.5;           // |u| dt / h, checked before each step
+  double min_void_fraction = 0.2;     // a void fraction below this (or above 1) is an input error
+  Vec3 gravity{0, 0, -9.81};
+  void validate() const;
+};
+
+// Interphase momentum exchange per cell, per unit mixture volume: the gas gets + beta (v_s - u), beta
+// implicit. beta_velocity[a] holds beta * v_s[a] (the particles' velocity, weighted as beta is).
+struct MomentumExchange {
+  std::vector<double> beta;
+  std::array<std::vector<double>, 3> beta_velocity;
+  explicit MomentumExchange(const Grid& grid);
+  void clear();
+};
+
+struct StepReport {
+  long step = 0;
+  int pressure_iterations = 0;
+  double pressure_residual = 0;      // relative
+  double courant = 0;                // of the velocity the step started from
+  double inflow_m3_s = 0, outflow_m3_s = 0;  // gas volume flows through bottom and top
+  double max_continuity_residual_m3_s = 0;   // max over cells |div(eps u) V + V d(eps)/dt|
+};
+
+class GasSolver {
+ public:
+  // Throws cor::Error on invalid properties, boundaries or settings. Starts from rest, p = outlet pressure,
+  // eps = 1 everywhere.
+  GasSolver(const Grid& grid, const GasProperties& gas, const Boundaries& boundaries, SolverSettings settings = {});
+
+  // The void fraction at the end of the next step (particles have moved to their new positions). Its
+  // change from the current one is the continuity source. Throws on a size mismatch or a value outside
+  // [min_void_fraction, 1].
+  void set_void_fraction(std::vector<double> eps);
+  // The void fraction the particles have always had (start of a run): no continuity source.
+  void initialise_void_fraction(std::vector<double> eps);
+  // One fractional step. Throws cor::Error (state unchanged) when dt breaks the Courant or viscous limit
+  // or the pressure solve does not converge (naming the step and the residual).
+  StepReport step(double dt, const MomentumExchange* exchange = nullptr);
+
+  // The largest dt allowed by the Courant limit at the current velocity and by the explicit viscous term.
+  double max_stable_dt() const;
+
+  const Grid& grid() const { return grid_; }
+  double density() const { return density_; }
+  double viscosity() const { return gas_.viscosity_Pa_s; }
+  const std::vector<double>& void_fraction() const { return eps_; }
+  const std::vector<double>& pressure() const { return p_; }
+  const FaceField& velocity() const { return u_; }
+  long steps() const { return steps_; }
+  double time() const { return time_; }
+
+  // Interstitial velocity at a cell centre (mean of the two faces per axis).
+  Vec3 cell_velocity(const Index3& c) const;
+  // Central-difference pressure gradient at a cell centre (one-sided at walls, to p_out at the top).
+  Vec3 cell_pressure_gradient(const Index3& c) const;
+  // Void fraction at a face: mean of the two cells, the adjacent cell's on the boundary.
+  double face_void_fraction(int axis, const Index3& f) const;
+
+ private:
+  bool is_unknown_face(int axis, const Index3& f) const;
+  double neighbour_value(int axis, const Index3& f, int along, int dir) const;
+  double transverse_velocity(int axis, const Index3& f, int component) const;
+  double explicit_terms(int axis, const Index3& f) const;
+  double face_mean(const std::vector<double>& per_cell, int axis, const Index3& f) const;
+  double courant(double dt) const;
+  void apply_inflow();
+  void predict(double dt, const MomentumExchange* exchange, FaceField& u_star, FaceField& d) const;
+  void project(double dt, FaceField& u_star, const FaceField& d, StepReport& report);
+  void measure_continuity(double dt, StepReport& report) const;
+
+  Grid grid_;
+  GasProperties gas_;
+  Boundaries boundaries_;
+  SolverSettings settings_;
+  double density_ = 0;
+  std::vector<double> inflow_;  // superficial velocity per bottom face
+  std::vector<double> eps_, eps_previous_, p_;
+  FaceField u_;
+  long steps_ = 0;
+  double time_ = 0;
+};
+
+}  // namespace cor::cfd

@@ -1,0 +1,76 @@
+#include "cor/cfd/drag.hpp"
+
+#include <cmath>
+#include <functional>
+#include <string>
+
+#include "cor/common/error.hpp"
+
+namespace cor::cfd {
+
+double BvkDrag::dimensionless_force(double eps, double re) {
+  const double phi = 1 - eps;
+  const double low_re = 10 * phi / (eps * eps) + eps * eps * (1 + 1.5 * std::sqrt(phi));
+  // The inertial term  0.413 Re/(24 eps^2) (1/eps + 3 eps phi + 8.4 Re^-0.343) / (1 + 10^(3 phi) Re^-(0.5+2 phi))
+  // with numerator and denominator multiplied by Re^(0.5 + 2 phi): the same value, finite at Re = 0.
+  const double p = 0.5 + 2 * phi;
+  const double numerator = std::pow(re, 1 + p) * (1 / eps + 3 * eps * phi) + 8.4 * std::pow(re, 0.657 + p);
+  const double denominator = std::pow(re, p) + std::pow(10.0, 3 * phi);
+  return low_re + 0.413 / (24 * eps * eps) * numerator / denominator;
+}
+
+double BvkDrag::coefficient(const DragInput& in) const {
+  const double f = dimensionless_force(in.void_fraction, in.reynolds());
+  return 18 * in.gas_viscosity_Pa_s * in.void_fraction * f / (in.diameter_m * in.diameter_m);
+}
+
+double WenYuDrag::coefficient(const DragInput& in) const {
+  const double re = in.reynolds();
+  // Cd Re is finite as Re -> 0 (Stokes: 24); write K with Cd Re so that zero slip is no special case.
+  const double cd_re = re < 1000 ? 24 * (1 + 0.15 * std::pow(re, 0.687)) : 0.44 * re;
+  // 3/4 Cd rho eps |w| / d = 3/4 (Cd Re) mu / d^2, since Re = rho eps |w| d / mu.
+  return 0.75 * cd_re * in.gas_viscosity_Pa_s / (in.diameter_m * in.diameter_m) *
+         std::pow(in.void_fraction, -2.65);
+}
+
+double GidaspowDrag::coefficient(const DragInput& in) const {
+  if (in.void_fraction >= 0.8) return WenYuDrag{}.coefficient(in);
+  const double phi = 1 - in.void_fraction;
+  const double d = in.diameter_m;
+  return 150 * phi * in.gas_viscosity_Pa_s / (in.void_fraction * d * d) +
+         1.75 * in.gas_density_kg_m3 * in.slip_speed_m_s / d;
+}
+
+namespace {
+
+struct DragEntry {
+  const char* name;
+  std::function<std::unique_ptr<DragModel>()> make;
+};
+
+const std::vector<DragEntry>& drag_table() {
+  static const std::vector<DragEntry> table{
+      {"bvk", [] { return std::make_unique<BvkDrag>(); }},
+      {"wen-yu", [] { return std::make_unique<WenYuDrag>(); }},
+      {"gidaspow", [] { return std::make_unique<GidaspowDrag>(); }},
+  };
+  return table;
+}
+
+}  // namespace
+
+std::unique_ptr<DragModel> make_drag_model(std::string_view name) {
+  for (const DragEntry& e : drag_table())
+    if (name == e.name) return e.make();
+  std::string known;
+  for (const DragEntry& e : drag_table()) known += (known.empty() ? "" : ", ") + std::string(e.name);
+  throw Error("unknown drag model '" + std::string(name) + "' (known: " + known + ")");
+}
+
+std::vector<std::string> drag_model_names() {
+  std::vector<std::string> names;
+  for (const DragEntry& e : drag_table()) names.emplace_back(e.name);
+  return names;
+}
+
+}  // namespace cor::cfd

@@ -1,0 +1,122 @@
+// The gas solver alone: ideal-gas density, developed plane Poiseuille flow (viscous terms and the
+// pressure gradient), mass conservation with a spout and a varying void fraction, and bad input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "cor/cfd/solver.hpp"
+#include "cor/common/error.hpp"
+
+namespace {
+
+using namespace cor::cfd;
+
+// Air at 25 C and 1 atm: 1.184 kg/m^3 (CRC Handbook), from p M / (R T).
+TEST(Gas, IdealGasDensityOfAirAtRoomTemperature) {
+  EXPECT_NEAR(GasProperties{}.density_kg_m3(), 1.184, 0.001);
+  GasProperties hot;
+  hot.temperature_K = 596;
+  EXPECT_NEAR(hot.density_kg_m3(), 0.5 * GasProperties{}.density_kg_m3(), 1e-12);
+}
+
+// Plug flow enters between two no-slip plates (x), free-slip in y, and develops into the parabola
+// w(x) = 6 U x (h - x) / h^2 with dp/dz = -12 mu U / h^2. Re = U h / nu = 0.5, so the entrance length is
+// ~0.6 h; we look at 3 h downstream. The MAC ghost-cell wall is second order: (dx/h)^2 = 0.4% at 16
+// cells, so 1% on the profile and on the gradient.
+TEST(Gas, DevelopedChannelFlowIsPoiseuille) {
+  const double h = 0.01, length = 4 * h;
+  GasProperties gas;
+  gas.viscosity_Pa_s = 1e-3;
+  const double rho = gas.density_kg_m3(), nu = gas.viscosity_Pa_s / rho;
+  const double mean = 0.5 * nu / h;
+  const Grid grid({{16, 1, 32}, {0, 0, 0}, {h, h / 16, length}});
+  Boundaries bc;
+  bc.background_velocity_m_s = mean;
+  bc.y_walls = SideWall::free_slip;
+  SolverSettings settings;
+  settings.gravity = {0, 0, 0};
+  GasSolver solver(grid, gas, bc, settings);
+  const double dt = 0.9 * solver.max_stable_dt();
+  const int steps = static_cast<int>(1.5 * h * h / nu / dt);  // 1.5 viscous times: converged to < 1e-4
+  for (int s = 0; s < steps; ++s) solver.step(dt);
+
+  const int k = 3 * 32 / 4;  // 3 h downstream
+  double worst = 0;
+  for (int i = 0; i < 16; ++i) {
+    const double x = grid.cell_centre(0, i);
+    const double exact = 6 * mean * x * (h - x) / (h * h);
+    const double w = solver.velocity().component[2][grid.face(2, {i, 0, k})];
+    worst = std::max(worst, std::abs(w - exact) / (1.5 * mean));
+  }
+  EXPECT_LT(worst, 0.01) << "largest profile error relative to the centreline velocity";
+  const double dpdz = (solver.pressure()[grid.cell(8, 0, k)] - solver.pressure()[grid.cell(8, 0, k - 4)]) /
+                      (4 * grid.h(2));
+  EXPECT_NEAR(dpdz / (-12 * gas.viscosity_Pa_s * mean / (h * h)), 1.0, 0.01);
+}
+
+// A spout slot and a background distributor into a box whose void fraction varies in space and in time
+// (a bump that moves up). Continuity d(eps)/dt + div(eps u) = 0 must hold in every cell to the pressure
+// solver's tolerance: |r| <= 1e-10 |b| bounds each cell's residual by 1e-10 sqrt(cells) times the largest
+// cell flux, i.e. below 1e-8 of the inflow here.
+TEST(Gas, ConservesMassWithASpoutAndAMovingVoidFraction) {
+  const Grid grid({{10, 4, 20}, {0, 0, 0}, {0.05, 0.02, 0.1}});
+  Boundaries bc;
+  bc.background_velocity_m_s = 0.5;
+  bc.patches.push_back({"spout", 0.02, 0.03, 0.0, 0.02, 5.0});
+  GasSolver solver(grid, GasProperties{}, bc);
+  const double dt = 2e-4;
+  auto bump = [&](int s) {
+    std::vector<double> eps(grid.cell_count());
+    for (int k = 0; k < 20; ++k)
+      for (int j = 0; j < 4; ++j)
+        for (int i = 0; i < 10; ++i) {
+          const double z = grid.cell_centre(2, k) - 0.03 - 0.2 * s * dt, x = grid.cell_centre(0, i) - 0.025;
+          eps[grid.cell(i, j, k)] = 1 - 0.5 * std::exp(-(x * x + z * z) / (2 * 0.01 * 0.01));
+        }
+    return eps;
+  };
+  solver.initialise_void_fraction(bump(0));
+  for (int s = 1; s <= 40; ++s) {
+    const std::vector<double> eps = bump(s);
+    const double gas_before = [&] { double v = 0; for (double e : solver.void_fraction()) v += e; return v; }();
+    solver.set_void_fraction(eps);
+    const StepReport r = solver.step(dt);
+    double gas_after = 0;
+    for (double e : eps) gas_after += e;
+    const double storage = (gas_after - gas_before) * grid.cell_volume() / dt;
+    const double expected_inflow = (0.5 * (0.05 * 0.02 - 0.01 * 0.02) + 5.0 * 0.01 * 0.02);
+    ASSERT_NEAR(r.inflow_m3_s, expected_inflow, 1e-12);
+    EXPECT_LT(r.max_continuity_residual_m3_s, 1e-8 * r.inflow_m3_s) << "step " << s;
+    EXPECT_NEAR(r.inflow_m3_s - r.outflow_m3_s, storage, 1e-8 * r.inflow_m3_s) << "step " << s;
+  }
+}
+
+TEST(Gas, RejectsBadInputWithClearMessages) {
+  auto expect_error = [](auto&& make, const std::string& fragment) {
+    try {
+      make();
+      ADD_FAILURE() << "no error, expected '" << fragment << "'";
+    } catch (const cor::Error& e) {
+      EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
+    }
+  };
+  expect_error([] { Grid({{0, 4, 4}, {0, 0, 0}, {1, 1, 1}}); }, "cells along x");
+  expect_error([] { Grid({{4, 4, 4}, {0, 0, 1}, {1, 1, 1}}); }, "empty along z");
+  const Grid grid({{8, 4, 8}, {0, 0, 0}, {0.08, 0.04, 0.08}});
+  Boundaries outside;
+  outside.patches.push_back({"spout", 0.07, 0.09, 0.0, 0.04, 10.0});
+  expect_error([&] { GasSolver(grid, GasProperties{}, outside); }, "outside the bottom face");
+  Boundaries ok;
+  ok.background_velocity_m_s = 10;
+  GasSolver solver(grid, GasProperties{}, ok);
+  expect_error([&] { solver.step(1e-3); }, "Courant");  // 10 m/s * 1 ms / 1 cm = 1 > 0.5
+  SolverSettings strict;
+  strict.pressure_max_iterations = 1;
+  strict.pressure_tolerance = 1e-14;
+  GasSolver starved(grid, GasProperties{}, ok, strict);
+  expect_error([&] { starved.step(1e-4); }, "pressure solve diverged at step 1");
+  expect_error([&] { solver.set_void_fraction(std::vector<double>(grid.cell_count(), 0.1)); }, "outside [0.2");
+}
+
+}  // namespace
