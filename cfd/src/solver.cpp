@@ -1,6 +1,7 @@
 #include "cor/cfd/solver.hpp"
 
 #include <Eigen/IterativeLinearSolvers>
+#include <Eigen/OrderingMethods>
 #include <Eigen/Sparse>
 #include <algorithm>
 #include <cmath>
@@ -233,7 +234,7 @@ void GasSolver::project(double dt, FaceField& u_star, const FaceField& d, StepRe
   matrix.setFromTriplets(entries.begin(), entries.end());
 
   Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
-                           Eigen::IncompleteCholesky<double>>
+                           Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::NaturalOrdering<int>>>
       cg;
   cg.setTolerance(settings_.pressure_tolerance);
   cg.setMaxIterations(settings_.pressure_max_iterations);
