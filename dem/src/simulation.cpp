@@ -147,8 +147,7 @@ Simulation::Simulation(SimulationSetup setup) : setup_(std::move(setup)) {
   wall_touching_.assign(x_.size(), 0);
   rebuild_list();
   thread_flags_.assign(static_cast<size_t>(threads_ * kFlagStride), 0);
-  damping_v_ = (setup_.damping_at_half_step ? v_ : v_predicted_).data();
-  damping_w_ = (setup_.damping_at_half_step ? w_ : w_predicted_).data();
+  point_damping_velocities();
   // Forces at t = 0, which the first step's half kick needs.
   if (threads_ > 1) {
 #pragma omp parallel num_threads(threads_)
@@ -244,6 +243,11 @@ void Simulation::choose_time_step() {
                 format_sig(shortest_contact_time_, 4) + " s and must span at least " +
                 format_sig(setup_.min_steps_per_contact, 3) + " steps (dt <= " + format_sig(limit, 4) +
                 " s); velocity Verlet becomes unstable at t_c/1.57 and e is wrong well before");
+}
+
+void Simulation::point_damping_velocities() {
+  damping_v_ = (setup_.damping_at_half_step ? v_ : v_predicted_).data();
+  damping_w_ = (setup_.damping_at_half_step ? w_ : w_predicted_).data();
 }
 
 void Simulation::run(long steps) {
@@ -530,8 +534,7 @@ void Simulation::remove_particles(const std::vector<char>& leaving) {
   for (auto& buffer : thread_force_) buffer.resize(new_to_old.size());
   for (auto& buffer : thread_torque_) buffer.resize(new_to_old.size());
   removed_ += static_cast<long>(n - new_to_old.size());
-  damping_v_ = (setup_.damping_at_half_step ? v_ : v_predicted_).data();
-  damping_w_ = (setup_.damping_at_half_step ? w_ : w_predicted_).data();
+  point_damping_velocities();
   rebuild_list(&new_to_old);
 }
 

@@ -120,6 +120,7 @@ class Simulation {
   void handle_bad_state();
   void remove_particles(const std::vector<char>& leaving);
   void rethrow_thread_errors();
+  void point_damping_velocities();  // after any reallocation of the velocity arrays
 
   SimulationSetup setup_;
   std::vector<PlaneWall> walls_;
