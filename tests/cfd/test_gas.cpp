@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <numbers>
 
 #include "cor/cfd/solver.hpp"
@@ -52,7 +53,15 @@ TEST(Gas, DevelopedChannelFlowIsPoiseuille) {
   EXPECT_LT(worst, 0.01) << "largest profile error relative to the centreline velocity";
   const double dpdz = (solver.pressure()[grid.cell(8, 0, k)] - solver.pressure()[grid.cell(8, 0, k - 4)]) /
                       (4 * grid.h(2));
-  EXPECT_NEAR(dpdz / (-12 * gas.viscosity_Pa_s * mean / (h * h)), 1.0, 0.01);
+  const double gradient_ratio = dpdz / (-12 * gas.viscosity_Pa_s * mean / (h * h));
+  std::printf("Poiseuille: worst profile error %.2e of centreline, dp/dz ratio - 1 = %.2e\n", worst, gradient_ratio - 1);
+  EXPECT_NEAR(gradient_ratio, 1.0, 0.01);
+  // Sharper: second differences are exact for the parabola, and the ghost-cell wall (u_0 = -u_1) puts the
+  // effective plates at R^2 = (h^2 + dx^2)/4; with the flux fixed this gives, exactly on the grid,
+  // dp/dz = -12 mu U / h^2 / (1 + 2 (dx/h)^2), i.e. -0.775% at 16 cells. 1e-3 leaves the entrance and
+  // time-convergence residues.
+  const double dx_over_h = 1.0 / 16;
+  EXPECT_NEAR(gradient_ratio * (1 + 2 * dx_over_h * dx_over_h), 1.0, 1e-3);
 }
 
 // A spout slot and a background distributor into a box whose void fraction varies in space and in time
