@@ -148,9 +148,9 @@ void check_pixel_format(const FieldReader& r, MrawHeader& h) {
   if (h.effective_bits < 1 || h.effective_bits > h.storage_bits)
     throw Error(r.file.string() + ": effective bit depth " + std::to_string(h.effective_bits) + " does not fit in " +
                 std::to_string(h.storage_bits) + "-bit pixels");
-  const std::string side = lower(r.optional("EffectiveBit Side").value_or("Lower"));
+  const std::string text = r.optional("EffectiveBit Side").value_or("Lower"), side = lower(text);
   if (side != "lower" && side != "higher")
-    throw Error(r.file.string() + ": effective bit side '" + side + "' is neither Lower nor Higher");
+    throw Error(r.file.string() + ": effective bit side '" + text + "' is neither Lower nor Higher");
   h.effective_high = side == "higher";
 }
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <deque>
 #include <opencv2/videoio.hpp>
+#include <opencv2/videoio/registry.hpp>
 
 #include "cor/common/error.hpp"
 #include "cor/common/strings.hpp"
@@ -15,17 +16,20 @@ namespace fs = std::filesystem;
 namespace {
 constexpr size_t kCacheFrames = 16;
 
-// FFmpeg first: it reads most containers and, unlike GStreamer, without warnings on a file it refuses.
+// FFmpeg alone when it is there: it reads every common container, and asking all backends (CAP_ANY)
+// would let GStreamer and the image-sequence reader print errors on a file that is not a video, or
+// take "frame_%03d.png"-like names as patterns.
 cv::VideoCapture open_capture(const fs::path& file) {
+  const int api = cv::videoio_registry::hasBackend(cv::CAP_FFMPEG) ? cv::CAP_FFMPEG : cv::CAP_ANY;
   cv::VideoCapture capture;
-  for (int api : {cv::CAP_FFMPEG, cv::CAP_ANY}) {
-    try {
-      if (capture.open(file.string(), api) && capture.isOpened()) return capture;
-    } catch (const cv::Exception&) {
-      // a backend that throws on this file: try the next one
-    }
+  try {
+    if (capture.open(file.string(), api) && capture.isOpened()) return capture;
+  } catch (const cv::Exception& e) {
+    throw Error(file.string() + ": cannot open as a video: " + e.what());
   }
-  throw Error(file.string() + ": cannot open as a video (no installed OpenCV video backend reads it)");
+  throw Error(file.string() + ": cannot open as a video (" +
+              (api == cv::CAP_FFMPEG ? std::string("FFmpeg") : std::string("no OpenCV video backend")) +
+              " does not read it)");
 }
 
 // Counts frames by decoding when the container does not say how many it holds.
