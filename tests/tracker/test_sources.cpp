@@ -173,6 +173,7 @@ TEST(Mraw, EightBitFromCih) {
   auto header = rec.write(dir, "clip");
   MrawSource src(header);
   expect_exact(src, rec);
+  expect_exact(MrawSource(header, MrawAccess::memory_map), rec);
   ASSERT_TRUE(src.header().shutter_s);
   EXPECT_DOUBLE_EQ(*src.header().shutter_s, 1e-4);
   EXPECT_EQ(src.header().camera, "Synthetic");
@@ -188,6 +189,7 @@ TEST(Mraw, TwelveBitPackedFromCihx) {
   auto header = rec.write(dir, "clip", /*xml=*/true);
   auto src = open_source(header);
   expect_exact(*src, rec);
+  expect_exact(MrawSource(header, MrawAccess::memory_map), rec);
   auto& mraw = dynamic_cast<MrawSource&>(*src);
   EXPECT_EQ(mraw.header().camera, "Synthetic X");
   ASSERT_TRUE(mraw.header().shutter_s);
@@ -205,10 +207,26 @@ TEST(Mraw, SixteenBitLowerAndHigher) {
     auto header = rec.write(dir, higher ? "high" : "low", /*xml=*/higher);
     SCOPED_TRACE(higher ? "Higher" : "Lower");
     expect_exact(MrawSource(header), rec);
+    expect_exact(MrawSource(header, MrawAccess::memory_map), rec);
   }
   Recording full;
   full.storage_bits = full.effective_bits = 16;
   expect_exact(MrawSource(full.write(dir, "full")), full);
+}
+
+// Frames larger than the 48 KiB read buffer: pixels on both sides of a chunk boundary land in place.
+TEST(Mraw, FramesLargerThanOneReadChunk) {
+  auto dir = fresh_dir("mraw_large");
+  Recording packed = twelve_bit(256, 201, 2);  // 77184 bytes a frame
+  expect_exact(MrawSource(packed.write(dir, "p12")), packed);
+  Recording high;
+  high.storage_bits = 16;
+  high.effective_bits = 10;
+  high.higher = true;
+  high.width = 200;
+  high.height = 151;  // 60400 bytes a frame
+  high.frames = 2;
+  expect_exact(MrawSource(high.write(dir, "h16")), high);
 }
 
 TEST(Mraw, TruncatedOrMismatchedDataIsRefused) {
@@ -271,19 +289,22 @@ TEST(Mraw, HeaderErrorsNameTheFileAndField) {
 TEST(Mraw, ConcurrentReadsAgree) {
   auto dir = fresh_dir("mraw_mt");
   const Recording rec = twelve_bit(64, 32, 40);
-  MrawSource src(rec.write(dir, "mt"));
-  std::vector<int> bad(2, 0);
-  auto work = [&](int t) {
-    for (int round = 0; round < 5; ++round)
-      for (int f = t; f < rec.frames; f += 2) {
-        cv::Mat m = src.read(static_cast<size_t>(f));
-        bad[t] += m.at<uint16_t>(31, 63) != rec.value(f, 31, 63) || m.at<uint16_t>(0, 0) != rec.value(f, 0, 0);
-      }
-  };
-  std::thread a(work, 0), b(work, 1);
-  a.join();
-  b.join();
-  EXPECT_EQ(bad[0] + bad[1], 0);
+  const fs::path header = rec.write(dir, "mt");
+  for (MrawAccess access : {MrawAccess::positional_read, MrawAccess::memory_map}) {
+    MrawSource src(header, access);
+    std::vector<int> bad(2, 0);
+    auto work = [&](int t) {
+      for (int round = 0; round < 5; ++round)
+        for (int f = t; f < rec.frames; f += 2) {
+          cv::Mat m = src.read(static_cast<size_t>(f));
+          bad[t] += m.at<uint16_t>(31, 63) != rec.value(f, 31, 63) || m.at<uint16_t>(0, 0) != rec.value(f, 0, 0);
+        }
+    };
+    std::thread a(work, 0), b(work, 1);
+    a.join();
+    b.join();
+    EXPECT_EQ(bad[0] + bad[1], 0);
+  }
 }
 
 namespace {

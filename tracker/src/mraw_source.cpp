@@ -218,52 +218,63 @@ fs::path photron_header_for(const fs::path& mraw_file) {
               fs::path(mraw_file).replace_extension(".cihx").string() + " or .cih)");
 }
 
-// Owns a read-only mapping; munmap on destruction.
-class MappedFile {
+// The open .mraw: a descriptor for positional reads, and the read-only mapping in memory_map mode.
+class MrawFile {
  public:
-  explicit MappedFile(const fs::path& file) {
-    const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
-    if (fd < 0) throw Error(file.string() + ": cannot open: " + std::strerror(errno));
+  MrawFile(const fs::path& file, MrawAccess access) : file_(file) {
+    fd_ = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd_ < 0) throw Error(file.string() + ": cannot open: " + std::strerror(errno));
     struct stat st {};
-    if (::fstat(fd, &st) != 0) {
-      const int err = errno;
-      ::close(fd);
-      throw Error(file.string() + ": cannot stat: " + std::strerror(err));
-    }
+    if (::fstat(fd_, &st) != 0) fail("cannot stat");
     size_ = static_cast<size_t>(st.st_size);
-    if (size_ > 0) {
-      void* p = ::mmap(nullptr, size_, PROT_READ, MAP_SHARED, fd, 0);
-      const int err = errno;
-      ::close(fd);  // the mapping keeps the file alive
-      if (p == MAP_FAILED) throw Error(file.string() + ": cannot memory-map: " + std::strerror(err));
-      data_ = static_cast<const unsigned char*>(p);
-      ::madvise(const_cast<unsigned char*>(data_), size_, MADV_SEQUENTIAL);
-    } else {
-      ::close(fd);
+    if (access == MrawAccess::memory_map && size_ > 0) {
+      void* p = ::mmap(nullptr, size_, PROT_READ, MAP_SHARED, fd_, 0);
+      if (p == MAP_FAILED) fail("cannot memory-map");
+      map_ = static_cast<unsigned char*>(p);
+      ::madvise(map_, size_, MADV_SEQUENTIAL);
     }
   }
-  ~MappedFile() {
-    if (data_) ::munmap(const_cast<unsigned char*>(data_), size_);
+  ~MrawFile() {
+    if (map_) ::munmap(map_, size_);
+    ::close(fd_);
   }
-  MappedFile(const MappedFile&) = delete;
-  MappedFile& operator=(const MappedFile&) = delete;
+  MrawFile(const MrawFile&) = delete;
+  MrawFile& operator=(const MrawFile&) = delete;
 
-  const unsigned char* data() const { return data_; }
   size_t size() const { return size_; }
+  const unsigned char* mapping() const { return map_; }
 
-  // Drops the pages of [offset, offset + length) from this process (they stay in the page cache), so
-  // that the resident size stays small over a recording of gigabytes. Pages shared with a neighbouring
-  // frame that another thread is decoding are simply faulted in again.
+  // pread: thread-safe (no shared file offset), and it copies from the page cache without mapping pages.
+  void read(unsigned char* out, size_t bytes, size_t offset, const std::string& what) const {
+    while (bytes > 0) {
+      const ssize_t n = ::pread(fd_, out, bytes, static_cast<off_t>(offset));
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) throw Error(what + ": " + (n == 0 ? "the file ends early (did it shrink?)" : std::strerror(errno)));
+      out += n, bytes -= static_cast<size_t>(n), offset += static_cast<size_t>(n);
+    }
+  }
+
+  // Drops the mapped pages of [offset, offset + length) from this process (they stay in the page cache)
+  // so that the resident size stays small over a recording of gigabytes. Pages shared with a frame that
+  // another thread is decoding are simply faulted in again.
   void release(size_t offset, size_t length) const {
-    static const size_t page = static_cast<size_t>(::sysconf(_SC_PAGESIZE));
-    const size_t begin = offset / page * page;
-    const size_t end = std::min(size_, offset + length);
-    if (end > begin) ::madvise(const_cast<unsigned char*>(data_) + begin, end - begin, MADV_DONTNEED);
+    const size_t page = static_cast<size_t>(::sysconf(_SC_PAGESIZE));
+    const size_t begin = offset / page * page, end = std::min(size_, offset + length);
+    if (map_ && end > begin) ::madvise(map_ + begin, end - begin, MADV_DONTNEED);
   }
 
  private:
-  const unsigned char* data_ = nullptr;
+  [[noreturn]] void fail(const char* what) {
+    const int err = errno;
+    if (map_) ::munmap(map_, size_);
+    ::close(fd_);
+    throw Error(file_.string() + ": " + what + ": " + std::strerror(err));
+  }
+
+  fs::path file_;
+  int fd_ = -1;
   size_t size_ = 0;
+  unsigned char* map_ = nullptr;
 };
 
 namespace {
@@ -286,25 +297,46 @@ void check_data_size(const MrawHeader& h, size_t actual) {
 }
 
 // 12-bit packed, MSB first: bytes b0 b1 b2 hold p0 = b0<<4 | b1>>4 and p1 = (b1&0xF)<<8 | b2.
-void unpack12(const unsigned char* in, uint16_t* out, size_t pixels) {
-  for (size_t k = 0; k + 1 < pixels; k += 2, in += 3) {
-    out[k] = static_cast<uint16_t>((in[0] << 4) | (in[1] >> 4));
-    out[k + 1] = static_cast<uint16_t>(((in[1] & 0x0F) << 8) | in[2]);
+// Higher: the significant bits are at the top of the stored word; `shift` moves them to 0..2^bits-1.
+void unpack12(const unsigned char* in, size_t bytes, uint16_t* out, int shift) {
+  for (size_t k = 0; k + 3 <= bytes; k += 3, in += 3, out += 2) {
+    out[0] = static_cast<uint16_t>(((in[0] << 4) | (in[1] >> 4)) >> shift);
+    out[1] = static_cast<uint16_t>((((in[1] & 0x0F) << 8) | in[2]) >> shift);
   }
 }
 
 // Little-endian on disk whatever the host is.
-void unpack16(const unsigned char* in, uint16_t* out, size_t pixels, int shift) {
-  for (size_t k = 0; k < pixels; ++k, in += 2) out[k] = static_cast<uint16_t>((in[0] | (in[1] << 8)) >> shift);
+void unpack16(const unsigned char* in, size_t bytes, uint16_t* out, int shift) {
+  for (size_t k = 0; k + 2 <= bytes; k += 2, in += 2) *out++ = static_cast<uint16_t>((in[0] | (in[1] << 8)) >> shift);
+}
+
+void unpack8(const unsigned char* in, size_t bytes, uint8_t* out, int shift) {
+  if (shift == 0) {
+    std::memcpy(out, in, bytes);
+    return;
+  }
+  for (size_t k = 0; k < bytes; ++k) out[k] = static_cast<uint8_t>(in[k] >> shift);
+}
+
+// Unpacks `bytes` stored bytes that start a whole pixel group into `out` at pixel `first_pixel`.
+void unpack(const MrawHeader& h, const unsigned char* in, size_t bytes, cv::Mat& out, size_t first_pixel) {
+  const int shift = h.effective_high ? h.storage_bits - h.effective_bits : 0;
+  if (h.storage_bits == 8)
+    unpack8(in, bytes, out.ptr<uint8_t>() + first_pixel, shift);
+  else if (h.storage_bits == 12)
+    unpack12(in, bytes, out.ptr<uint16_t>() + first_pixel, shift);
+  else
+    unpack16(in, bytes, out.ptr<uint16_t>() + first_pixel, shift);
 }
 
 }  // namespace
 
-MrawSource::MrawSource(const fs::path& header_file) : header_(read_photron_header(header_file)) {
+MrawSource::MrawSource(const fs::path& header_file, MrawAccess access)
+    : header_(read_photron_header(header_file)), access_(access) {
   if (!fs::exists(header_.data_file))
     throw Error(header_file.string() + ": its data file " + header_.data_file.string() + " does not exist");
-  map_ = std::make_unique<MappedFile>(header_.data_file);
-  check_data_size(header_, map_->size());
+  file_ = std::make_unique<MrawFile>(header_.data_file, access);
+  check_data_size(header_, file_->size());
 }
 
 MrawSource::~MrawSource() = default;
@@ -313,22 +345,23 @@ cv::Mat MrawSource::read(size_t i) const {
   if (i >= size()) throw Error(describe(i) + ": no such frame (the recording has " + std::to_string(size()) + ")");
   const MrawHeader& h = header_;
   const size_t bytes = h.frame_bytes(), offset = i * bytes;
-  const unsigned char* in = map_->data() + offset;
-  const size_t pixels = static_cast<size_t>(h.width) * h.height;
-  // Higher: the significant bits are at the top of the stored word; shift them down to 0..2^bits-1.
-  const int shift = h.effective_high ? h.storage_bits - h.effective_bits : 0;
   cv::Mat out(h.height, h.width, h.storage_bits == 8 ? CV_8U : CV_16U);
-  if (h.storage_bits == 8) {
-    std::memcpy(out.data, in, pixels);
-    if (shift) out.forEach<uint8_t>([shift](uint8_t& v, const int*) { v = static_cast<uint8_t>(v >> shift); });
-  } else if (h.storage_bits == 12) {
-    auto* o = out.ptr<uint16_t>();
-    unpack12(in, o, pixels);
-    if (shift) for (size_t k = 0; k < pixels; ++k) o[k] = static_cast<uint16_t>(o[k] >> shift);
+  if (const unsigned char* map = file_->mapping()) {
+    unpack(h, map + offset, bytes, out, 0);
+    file_->release(offset, bytes);
+  } else if (h.storage_bits == 8 && !h.effective_high) {
+    file_->read(out.data, bytes, offset, describe(i));
   } else {
-    unpack16(in, out.ptr<uint16_t>(), pixels, shift);
+    // Through a small buffer: 48 KiB is whole 12-bit pairs (3 bytes) and 16-bit pixels (2 bytes), and
+    // stays in the cache between reading and unpacking.
+    constexpr size_t kChunk = 49152;
+    std::vector<unsigned char> buffer(std::min(kChunk, bytes));
+    for (size_t done = 0; done < bytes; done += buffer.size()) {
+      const size_t n = std::min(buffer.size(), bytes - done);
+      file_->read(buffer.data(), n, offset + done, describe(i));
+      unpack(h, buffer.data(), n, out, done * 8 / static_cast<size_t>(h.storage_bits));
+    }
   }
-  map_->release(offset, bytes);
   return out;
 }
 
@@ -354,6 +387,7 @@ std::vector<std::pair<std::string, std::string>> MrawSource::metadata() const {
       {"storage_bits", std::to_string(h.storage_bits)},
       {"effective_bits", std::to_string(h.effective_bits)},
       {"effective_side", h.effective_high ? "Higher" : "Lower"},
+      {"access", access_ == MrawAccess::memory_map ? "memory-mapped" : "positional reads"},
   };
   if (h.shutter_s) m.emplace_back("shutter_s", format_double(*h.shutter_s));
   return m;

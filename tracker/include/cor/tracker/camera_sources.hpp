@@ -38,13 +38,18 @@ MrawHeader read_photron_header(const std::filesystem::path& header_file);
 // The .cih/.cihx beside a .mraw (same name), or an error naming what was looked for.
 std::filesystem::path photron_header_for(const std::filesystem::path& mraw_file);
 
-class MappedFile;
+class MrawFile;
 
-// A .mraw memory-mapped read-only: frames are decoded straight from the mapping, and the pages of a
-// decoded frame are handed back to the kernel so that a long recording never stays resident.
+// How frames come out of the .mraw. Neither reads the file whole; both are thread-safe.
+// positional_read: pread() of each frame. On this project's 2-core VM it decodes 1152x864 8-bit frames
+//   about 8x faster than through a mapping (page faults and 4 KiB TLB misses dominate there).
+// memory_map: a read-only mmap; a decoded frame's pages are released (MADV_DONTNEED) so that the
+//   resident size stays small over gigabytes.
+enum class MrawAccess { positional_read, memory_map };
+
 class MrawSource : public FrameSource {
  public:
-  explicit MrawSource(const std::filesystem::path& header_file);
+  explicit MrawSource(const std::filesystem::path& header_file, MrawAccess access = MrawAccess::positional_read);
   ~MrawSource() override;
   size_t size() const override { return static_cast<size_t>(header_.total_frames); }
   long frame_number(size_t i) const override {
@@ -60,7 +65,8 @@ class MrawSource : public FrameSource {
 
  private:
   MrawHeader header_;
-  std::unique_ptr<MappedFile> map_;
+  MrawAccess access_;
+  std::unique_ptr<MrawFile> file_;
 };
 
 // A video file through OpenCV's VideoCapture (FFmpeg, GStreamer, OpenCV's MJPEG). Decoding is
