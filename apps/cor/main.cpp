@@ -1,5 +1,7 @@
 // cor: drop-test frames -> COR per bounce -> fitted restitution law -> DEM validation.
 // Exit status: 0 success (warnings may be printed), 1 the input or the run failed, 2 bad command line.
+#include <malloc.h>
+
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
@@ -8,6 +10,10 @@
 #include "cor/common/error.hpp"
 
 int main(int argc, char** argv) {
+  // Frames are megabyte buffers allocated and freed thousands of times a second: keep them on the heap
+  // instead of fresh mmap'd pages, whose page faults cost more than decoding a BMP.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 512 << 20);
   CLI::App app{"cor " COR_VERSION
                ": coefficients of restitution from drop-test video, a fitted dynamic restitution law, "
                "and a DEM that uses it"};

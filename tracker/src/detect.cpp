@@ -159,8 +159,8 @@ void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool 
 }
 }  // namespace
 
-Detector::Detector(cv::Mat background, DetectOptions options)
-    : background_(std::move(background)), options_(std::move(options)) {
+Detector::Detector(cv::Mat background, DetectOptions options, double full_scale)
+    : background_(std::move(background)), options_(std::move(options)), to_grey_units_(255.0 / full_scale) {
   if (background_.empty() || background_.type() != CV_32F) throw Error("internal: background must be CV_32F");
   plate_y_ = options_.plate_y_px ? options_.plate_y_px : find_plate_row(background_);
   if (plate_y_ && (*plate_y_ <= 0 || *plate_y_ > background_.rows))
@@ -169,16 +169,41 @@ Detector::Detector(cv::Mat background, DetectOptions options)
   background_level_ = otsu_level(background_);
 }
 
+cv::Mat Detector::region_as_float(const cv::Mat& frame, const cv::Rect& region) const {
+  if (frame.type() == CV_32F) return frame(region);
+  cv::Mat out;
+  frame(region).convertTo(out, CV_32F, to_grey_units_);
+  return out;
+}
+
+namespace {
+template <typename Pixel>
+void gain_samples(const cv::Mat& frame, const cv::Mat& background, int rows, double scale, std::vector<float>& out) {
+  // A sparse grid is enough: the median of a few thousand ratios is the light gain to 0.1%.
+  const int step = std::max(4, static_cast<int>(std::sqrt(double(rows) * frame.cols / 1000.0)));
+  for (int y = step / 2; y < rows; y += step) {
+    const Pixel* f = frame.ptr<Pixel>(y);
+    const float* b = background.ptr<float>(y);
+    for (int x = step / 2; x < frame.cols; x += step)
+      if (b[x] > 10) out.push_back(static_cast<float>(f[x] * scale / b[x]));
+  }
+}
+}  // namespace
+
 double Detector::light_gain(const cv::Mat& frame) const {
   if (!options_.compensate_flicker || options_.mode == DetectionMode::thesis) return 1.0;
   const int rows = plate_y_ ? static_cast<int>(*plate_y_) : frame.rows;
   std::vector<float> ratios;
-  ratios.reserve(static_cast<size_t>(rows / 8 + 1) * (frame.cols / 8 + 1));
-  for (int y = 4; y < rows; y += 8) {
-    const float* f = frame.ptr<float>(y);
-    const float* b = background_.ptr<float>(y);
-    for (int x = 4; x < frame.cols; x += 8)
-      if (b[x] > 10) ratios.push_back(f[x] / b[x]);
+  ratios.reserve(4000);
+  switch (frame.depth()) {
+    case CV_32F:
+      gain_samples<float>(frame, background_, rows, 1.0, ratios);
+      break;
+    case CV_16U:
+      gain_samples<uint16_t>(frame, background_, rows, to_grey_units_, ratios);
+      break;
+    default:
+      gain_samples<uchar>(frame, background_, rows, to_grey_units_, ratios);
   }
   double gain = median_of(ratios);
   return gain > 0.2 && gain < 5 ? gain : 1.0;
@@ -187,14 +212,14 @@ double Detector::light_gain(const cv::Mat& frame) const {
 cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region) const {
   const double gain = light_gain(frame);
   cv::Mat diff;
-  cv::absdiff(frame(region) * (1.0 / gain), background_(region), diff);
+  cv::absdiff(region_as_float(frame, region) * (1.0 / gain), background_(region), diff);
   return diff;
 }
 
 double Detector::threshold_for(const cv::Mat& diff) const {
   if (options_.threshold) return *options_.threshold;
   std::vector<float> sample;
-  const int step = std::max(1, static_cast<int>(std::sqrt(diff.total() / 20000.0)));
+  const int step = std::max(1, static_cast<int>(std::sqrt(diff.total() / 1500.0)));
   for (int y = 0; y < diff.rows; y += step)
     for (int x = 0; x < diff.cols; x += step) sample.push_back(diff.at<float>(y, x));
   // |difference of noise| is half-normal: its median is 0.674 sigma.
@@ -202,7 +227,8 @@ double Detector::threshold_for(const cv::Mat& diff) const {
   return std::max({otsu_level(diff), 5 * noise_sigma, 3.0});
 }
 
-cv::Mat Detector::binary_thesis(const cv::Mat& frame, const cv::Rect& region) const {
+cv::Mat Detector::binary_thesis(const cv::Mat& raw, const cv::Rect& region) const {
+  const cv::Mat frame = region_as_float(raw, cv::Rect(0, 0, raw.cols, raw.rows));
   double level = options_.threshold ? *options_.threshold : otsu_level(frame);
   cv::Mat frame_bin = frame(region) > level, ref_bin = background_(region) > background_level_;
   cv::Mat diff;

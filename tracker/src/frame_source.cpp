@@ -1,4 +1,5 @@
 #include "cor/tracker/frame_source.hpp"
+#include "cor/tracker/bmp_reader.hpp"
 
 #include <algorithm>
 #include <map>
@@ -78,6 +79,7 @@ FolderSource::FolderSource(const fs::path& folder) : folder_(folder) {
 }
 
 cv::Mat FolderSource::read(size_t i) const {
+  if (auto bmp = read_grey_bmp(files_.at(i))) return *bmp;  // the common camera export, read directly
   cv::Mat decoded = cv::imread(files_.at(i).string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
   return to_single_channel(decoded, files_[i].string());
 }

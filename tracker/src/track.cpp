@@ -104,30 +104,42 @@ class FramePrefetcher {
   bool stop_ = false;
 };
 
+// Per-pixel median of a stack by Batcher's odd-even merge sort applied to whole images: each
+// compare-exchange is a vectorised min/max over all pixels, some 30x faster than sorting pixel by pixel.
+cv::Mat per_pixel_median(std::vector<cv::Mat> stack) {
+  const size_t n = stack.size();
+  cv::Mat low;
+  for (size_t p = 1; p < n; p <<= 1)
+    for (size_t k = p; k >= 1; k >>= 1)
+      for (size_t j = k % p; j + k < n; j += 2 * k)
+        for (size_t i = 0; i < k && i + j + k < n; ++i)
+          if ((i + j) / (2 * p) == (i + j + k) / (2 * p)) {
+            cv::Mat& a = stack[i + j];
+            cv::Mat& b = stack[i + j + k];
+            cv::min(a, b, low);
+            cv::max(a, b, b);
+            std::swap(a, low);
+          }
+  return stack[n / 2];
+}
+
+// The per-pixel median of frames spread over the sequence, computed on the raw pixels (a 25-frame
+// stack of 1152x864 8-bit frames is 25 MB, not the 100 MB it would be in float).
 cv::Mat median_background(const FrameSource& source, int count) {
   const size_t n = std::min<size_t>(std::max(3, count), source.size());
   std::vector<cv::Mat> stack;
   for (size_t k = 0; k < n; ++k) {
     size_t i = n > 1 ? k * (source.size() - 1) / (n - 1) : 0;
     try {
-      stack.push_back(to_float_grey(source.read(i), source.full_scale()));
+      stack.push_back(source.read(i));
     } catch (const Error&) {
       continue;  // an unreadable frame is reported when it is tracked
     }
-    if (stack.back().size() != stack.front().size()) stack.pop_back();
+    if (stack.back().size() != stack.front().size() || stack.back().type() != stack.front().type()) stack.pop_back();
   }
   if (stack.empty()) throw Error(source.description() + ": no readable frame for the median background");
-  cv::Mat out(stack.front().size(), CV_32F);
-  std::vector<float> values(stack.size());
-  for (int y = 0; y < out.rows; ++y) {
-    float* o = out.ptr<float>(y);
-    for (int x = 0; x < out.cols; ++x) {
-      for (size_t k = 0; k < stack.size(); ++k) values[k] = stack[k].ptr<float>(y)[x];
-      std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
-      o[x] = values[values.size() / 2];
-    }
-  }
-  return out;
+  cv::Mat median = per_pixel_median(std::move(stack));
+  return to_float_grey(median, source.full_scale());
 }
 
 // The first frame is the reference only if it is blank: a particle in it (compared with the median of
@@ -135,15 +147,16 @@ cv::Mat median_background(const FrameSource& source, int count) {
 cv::Mat automatic_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
   cv::Mat first = to_float_grey(source.read(0), source.full_scale());
   if (source.size() < 5) return first;
-  cv::Mat median = median_background(source, options.median_frames);
-  if (median.size() != first.size()) return first;
+  // A quick median of 7 frames is enough to see whether the first frame shows the particle.
+  cv::Mat probe_reference = median_background(source, 7);
+  if (probe_reference.size() != first.size()) return first;
   DetectOptions probe = options.detect;
   probe.mode = DetectionMode::subtract_then_threshold;
-  Detection in_first = Detector(median, probe).detect(first);
+  Detection in_first = Detector(probe_reference, probe).detect(first);
   if (!in_first.found) return first;
   warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +
                      std::to_string(std::min<size_t>(options.median_frames, source.size())) + " frames");
-  return median;
+  return median_background(source, options.median_frames);
 }
 
 cv::Mat build_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
@@ -358,7 +371,7 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
   if (options.min_fit_points < 4) throw UsageError("--min-fit-points must be at least 4");
   r.settings = settings_json(options, r.fps);
 
-  Detector detector(build_background(source, options, r.warnings), options.detect);
+  Detector detector(build_background(source, options, r.warnings), options.detect, source.full_scale());
   r.plate_y_px = detector.plate_y();
   if (!r.plate_y_px) r.warnings.push_back("no plate edge found in the reference frame: nothing masked");
   const cv::Size frame_size = detector.background().size();
@@ -378,7 +391,7 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
       d.flags = kUnreadable;
       if (++unreadable <= 10) r.warnings.push_back("skipped: " + item.error);
     } else {
-      cv::Mat frame = to_float_grey(item.image, source.full_scale());
+      const cv::Mat& frame = item.image;
       auto prediction = options.search_window ? predictor.predict(number / r.fps, r.fps) : std::nullopt;
       if (prediction) d = detector.detect(frame, prediction->first, prediction->second);
       if (!prediction || !d.found || d.cut_by_window)

@@ -62,7 +62,9 @@ std::optional<double> find_plate_row(const cv::Mat& background);
 
 class Detector {
  public:
-  Detector(cv::Mat background, DetectOptions options);
+  // `background` in float 8-bit units; frames given to detect() may be CV_32F in the same units, or the
+  // source's raw CV_8U/CV_16U pixels with full scale `full_scale` (only the searched region is converted).
+  Detector(cv::Mat background, DetectOptions options, double full_scale = 255.0);
   // `window`: search only there (empty: the whole frame). `predicted`: prefer the blob nearest to it.
   Detection detect(const cv::Mat& frame, const std::optional<cv::Rect>& window = std::nullopt,
                    const std::optional<cv::Point2d>& predicted = std::nullopt) const;
@@ -70,6 +72,7 @@ class Detector {
   const cv::Mat& background() const { return background_; }
 
  private:
+  cv::Mat region_as_float(const cv::Mat& frame, const cv::Rect& region) const;
   double light_gain(const cv::Mat& frame) const;
   cv::Mat difference(const cv::Mat& frame, const cv::Rect& region) const;
   double threshold_for(const cv::Mat& diff) const;
@@ -79,6 +82,7 @@ class Detector {
   DetectOptions options_;
   std::optional<double> plate_y_;
   double background_level_ = 0;  // Otsu level of the reference, for the thesis mode
+  double to_grey_units_ = 1.0;    // 255 / full scale of raw frames
 };
 
 }  // namespace cor::tracker
