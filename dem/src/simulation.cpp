@@ -245,6 +245,19 @@ void Simulation::choose_time_step() {
                 " s); velocity Verlet becomes unstable at t_c/1.57 and e is wrong well before");
 }
 
+void Simulation::set_external_forces(std::vector<Vec3> forces) {
+  if (!forces.empty() && forces.size() != x_.size())
+    throw Error("external forces: " + std::to_string(forces.size()) + " given for " + std::to_string(x_.size()) +
+                " particles");
+  for (size_t i = 0; i < forces.size(); ++i)
+    if (!is_finite(forces[i])) throw Error("external force on particle " + std::to_string(id_[i]) + " is not finite");
+  // The current force already holds the old external force; swapping it in now makes the next half
+  // kick use the new one, exactly as if it had been there at the last force evaluation (like gravity).
+  for (size_t i = 0; i < x_.size(); ++i)
+    f_[i] += (forces.empty() ? Vec3{} : forces[i]) - (external_.empty() ? Vec3{} : external_[i]);
+  external_ = std::move(forces);
+}
+
 void Simulation::point_damping_velocities() {
   damping_v_ = (setup_.damping_at_half_step ? v_ : v_predicted_).data();
   damping_w_ = (setup_.damping_at_half_step ? w_ : w_predicted_).data();
@@ -463,6 +476,7 @@ void Simulation::compute_forces_and_finish_kick(bool kick) {
 #pragma omp for schedule(static)
     for (long i = 0; i < n; ++i) {
       f_[i] = g * mass_[i];
+      if (!external_.empty()) f_[i] += external_[i];
       torque_[i] = {};
       apply_wall_forces(static_cast<size_t>(i), f_[i], torque_[i]);
       for (int k = 1; k < threads_; ++k) thread_force_[k][i] = thread_torque_[k][i] = Vec3{};
@@ -526,6 +540,7 @@ void Simulation::remove_particles(const std::vector<char>& leaving) {
   compact(x_), compact(v_), compact(w_), compact(f_), compact(torque_), compact(v_predicted_), compact(w_predicted_);
   compact(radius_), compact(mass_), compact(inv_mass_), compact(inv_inertia_), compact(temperature_);
   compact(material_), compact(id_);
+  if (!external_.empty()) compact(external_);
   std::vector<ContactHistory> walls(walls_.size() * new_to_old.size());
   for (size_t k = 0; k < new_to_old.size(); ++k)
     for (size_t w = 0; w < walls_.size(); ++w) walls[k * walls_.size() + w] = wall_history_[new_to_old[k] * walls_.size() + w];

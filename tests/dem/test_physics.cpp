@@ -4,6 +4,7 @@
 #include <cmath>
 #include <random>
 
+#include "cor/common/error.hpp"
 #include "cor/dem/freefall.hpp"
 #include "helpers.hpp"
 
@@ -75,4 +76,20 @@ TEST(Rolling, SlidingSphereEndsRollingAtFiveSevenths) {
     EXPECT_NEAR(sim.velocities()[0].x, 5.0 / 7.0 * v0, 3e-3 * v0) << "mu=" << mu;
     EXPECT_NEAR(sim.angular_velocities()[0].y * r, 5.0 / 7.0 * v0, 3e-3 * v0) << "mu=" << mu;
   }
+}
+
+// An external force (the CFD coupling's drag) enters like gravity: a free sphere under a constant force F
+// moves x = F t^2 / 2m, exactly for velocity Verlet (constant acceleration is integrated without error).
+TEST(ExternalForce, ConstantForceGivesUniformAcceleration) {
+  SimulationSetup s = lsd_setup(0.9);
+  s.particles = {sphere({0, 0, 0}, 0.002), sphere({0.1, 0, 0}, 0.002)};
+  Simulation sim(s);
+  const Vec3 force{1e-3, 0, -2e-3};
+  sim.set_external_forces({force, {}});
+  sim.run(1000);
+  const double t = sim.time();
+  EXPECT_NEAR(sim.positions()[0].x, force.x * t * t / (2 * sim.mass(0)), 1e-12);
+  EXPECT_NEAR(sim.positions()[0].z, force.z * t * t / (2 * sim.mass(0)), 1e-12);
+  EXPECT_DOUBLE_EQ(sim.positions()[1].x, 0.1);
+  EXPECT_THROW(sim.set_external_forces({force}), cor::Error);
 }

@@ -93,6 +93,13 @@ class Simulation {
   const RestitutionModel& restitution() const { return *setup_.restitution; }
   const ContactParameters& contact_parameters() const { return setup_.contact; }
 
+  // Extra force per particle (N; e.g. gas drag from a CFD coupling), added to gravity and the contacts at
+  // every step until replaced; it enters the velocity-Verlet kicks like gravity. Empty: none. Index =
+  // current particle index (see ids()).
+  void set_external_forces(std::vector<Vec3> forces);
+  // The input index of each current particle (particles keep their order; removals close the gaps).
+  const std::vector<int>& ids() const { return id_; }
+
   Energies energies() const;
   size_t particle_contacts() const;
   size_t wall_contacts() const;
@@ -136,6 +143,7 @@ class Simulation {
   const Vec3* damping_w_ = nullptr;
   std::vector<double> radius_, mass_, inv_mass_, inv_inertia_, temperature_;
   std::vector<int> material_, id_;
+  std::vector<Vec3> external_;
   std::vector<ContactHistory> wall_history_;  // [particle * walls + wall]
   std::vector<std::uint32_t> wall_touching_;  // per particle: bit w set while it touches wall w
   std::vector<std::uint32_t> wall_candidates_;  // per particle: walls within reach until the next rebuild
