@@ -42,6 +42,8 @@ cor::tracker::TrackOptions resolve(TrackArgs& a) {
     if (a.background.size() > 7 && a.background[6] == ':') o.median_frames = std::stoi(a.background.substr(7));
   } else if (a.background == "first") {
     o.background = BackgroundKind::first_frame;
+  } else if (a.background == "rows") {
+    o.background = BackgroundKind::row_median;
   } else if (a.background != "auto") {
     o.background = BackgroundKind::file;
     o.background_file = a.background;
@@ -115,7 +117,7 @@ void register_track(CLI::App& app) {
   cmd->add_option("--accel", args->accel, "Ballistic fits' acceleration: free, or g (fixed, needs a scale)")
       ->capture_default_str();
   cmd->add_option("--background", args->background, "Reference frame: auto (first, or the median if the first shows the particle), first, median[:N] (per-pixel median of N frames), "
-                  "or an image file")->capture_default_str();
+                  "rows (first frame's row medians), or an image file")->capture_default_str();
   cmd->add_option("--threshold", args->threshold, "Threshold on the difference, grey levels (8-bit units), or otsu")
       ->capture_default_str();
   cmd->add_option("--mode", args->mode, "subtract (grey-level difference, ballistic fits) or thesis (binarize, "

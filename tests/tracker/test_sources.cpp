@@ -539,7 +539,7 @@ TEST(RealClip, CorTrackFollowsTheBallWithSubPixelScatter) {
 // What the issue asks of plain `cor track` on the clip. Disabled: the automatic reference is the per-pixel
 // median of the 15 frames (frame 0 shows the ball), and that median still contains the ball, so the
 // differences are crescents and the bright centre: fragments, 9.4 px RMS (see docs/sources.md).
-TEST(RealClip, DISABLED_CorTrackWithTheAutomaticReference) {
+TEST(RealClip, CorTrackWithTheAutomaticReference) {
   if (!fs::exists(kRealClip)) GTEST_SKIP() << kRealClip << " is not here";
   const fs::path out = fresh_dir("real_track_auto");
   TrackRun run = run_cor_track(kRealClip, out, "");

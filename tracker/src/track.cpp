@@ -144,19 +144,45 @@ cv::Mat median_background(const FrameSource& source, int count) {
 
 // The first frame is the reference only if it is blank: a particle in it (compared with the median of
 // the sequence) would leave a ghost in every difference.
+// Each row replaced by its median: a reference for a back-lit view whose particle never leaves its
+// place by more than its size but covers less than half of each row (the plate's rows stay as they are).
+cv::Mat row_median_reference(const cv::Mat& frame) {
+  cv::Mat out(frame.size(), CV_32F);
+  std::vector<float> row(static_cast<size_t>(frame.cols));
+  for (int y = 0; y < frame.rows; ++y) {
+    const float* in = frame.ptr<float>(y);
+    std::copy(in, in + frame.cols, row.begin());
+    std::nth_element(row.begin(), row.begin() + row.size() / 2, row.end());
+    out.row(y).setTo(row[row.size() / 2]);
+  }
+  return out;
+}
+
+bool shows_particle(const cv::Mat& reference, const cv::Mat& frame, const DetectOptions& options) {
+  DetectOptions probe = options;
+  probe.mode = DetectionMode::subtract_then_threshold;
+  return Detector(reference, probe).detect(frame).found;
+}
+
+// The first frame is the reference only if it is blank: a particle in it (compared with the median of
+// the sequence) would leave a ghost in every difference. The median is the reference unless the
+// particle moves less than its size, so that the median still holds it; then the first frame's
+// row medians are.
 cv::Mat automatic_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
   cv::Mat first = to_float_grey(source.read(0), source.full_scale());
   if (source.size() < 5) return first;
   // A quick median of 7 frames is enough to see whether the first frame shows the particle.
   cv::Mat probe_reference = median_background(source, 7);
-  if (probe_reference.size() != first.size()) return first;
-  DetectOptions probe = options.detect;
-  probe.mode = DetectionMode::subtract_then_threshold;
-  Detection in_first = Detector(probe_reference, probe).detect(first);
-  if (!in_first.found) return first;
-  warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +
-                     std::to_string(std::min<size_t>(options.median_frames, source.size())) + " frames");
-  return median_background(source, options.median_frames);
+  if (probe_reference.size() != first.size() || !shows_particle(probe_reference, first, options.detect)) return first;
+  cv::Mat median = median_background(source, options.median_frames);
+  if (!shows_particle(row_median_reference(median), median, options.detect)) {
+    warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +
+                       std::to_string(std::min<size_t>(options.median_frames, source.size())) + " frames");
+    return median;
+  }
+  warnings.push_back("the particle is in every frame and moves less than its size: the reference is the first "
+                     "frame with each row replaced by its median (give --background FILE for a better one)");
+  return row_median_reference(first);
 }
 
 cv::Mat build_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
@@ -167,6 +193,8 @@ cv::Mat build_background(const FrameSource& source, const TrackOptions& options,
       return to_float_grey(source.read(0), source.full_scale());
     case BackgroundKind::median:
       return median_background(source, options.median_frames);
+    case BackgroundKind::row_median:
+      return row_median_reference(to_float_grey(source.read(0), source.full_scale()));
     case BackgroundKind::file: {
       cv::Mat image = cv::imread(options.background_file.string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
       image = to_single_channel(image, options.background_file.string());
@@ -316,7 +344,7 @@ Bounce to_si(const BounceMeasurement& m, double mm_per_px) {
 
 nlohmann::json settings_json(const TrackOptions& o, double fps) {
   auto opt = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); };
-  const char* backgrounds[] = {"auto", "first_frame", "median", "file"};
+  const char* backgrounds[] = {"auto", "first_frame", "median", "rows", "file"};
   const char* scales[] = {"auto", "given", "diameter", "gravity"};
   return {{"fps", fps},
           {"mode", o.detect.mode == DetectionMode::thesis ? "thesis" : "subtract"},

@@ -13,8 +13,9 @@
 
 namespace cor::tracker {
 
-// automatic: the first frame, unless a particle shows in it; then the per-pixel median of frames.
-enum class BackgroundKind { automatic, first_frame, median, file };
+// automatic: the first frame, unless a particle shows in it; then the per-pixel median of frames, or
+// (when the particle stays within its own size) the first frame's row medians.
+enum class BackgroundKind { automatic, first_frame, median, row_median, file };
 enum class ScaleFrom { automatic, given, diameter, gravity };
 enum class VelocityMethod { ballistic_fit, finite_difference };
 
