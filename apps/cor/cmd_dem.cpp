@@ -126,7 +126,7 @@ struct RunCommandOptions {
 
 void run_case_command(const RunCommandOptions& o) {
   Case c = load_case(o.case_file);
-  if (o.threads > 0) c.setup.threads = o.threads;
+  if (o.threads > 0) c.setup.threads = o.threads, c.setup_threads_auto = false;
   RunOptions options;
   options.out_dir = !o.out.empty() ? std::filesystem::path(o.out)
                     : !c.output.directory.empty() ? c.output.directory
@@ -149,7 +149,7 @@ void add_run(CLI::App& dem) {
   cmd->add_option("case", o->case_file, "case file")->required()->check(CLI::ExistingFile);
   cmd->add_option("--summary", o->summary, "also write the summary JSON here");
   cmd->add_option("--out", o->out, "output folder (default: the case's output.directory, else out/dem/<case>)");
-  cmd->add_option("--threads", o->threads, "threads for the force loop (default: all)");
+  cmd->add_option("--threads", o->threads, "threads (default: the case's; 0 there = auto: all cores, or one when probing finds that faster)");
   cmd->add_flag("--quiet", o->quiet, "no progress, no report");
   cmd->callback([o] { run_case_command(*o); });
 }

@@ -30,7 +30,7 @@ run_peer() {  # name, column of c_zavg, command...
   mean_z[$name]=$(peer_mean_z "$dir/out.log" "$col")
   loop[$name]=$(peer_loop_time "$dir/out.log")
 }
-run_ours() {  # name, threads
+run_ours() {  # name, threads (0: the default, auto)
   local dir="$work/$1"; local t0; t0=$(now)
   "$cor" dem run "$here/data_samples/dem/peer_settle.json" --quiet --threads "$2" --out "$dir"
   seconds[$1]=$(elapsed "$t0" "$(now)")
@@ -38,6 +38,7 @@ run_ours() {  # name, threads
   loop[$1]=$(python3 -c "import json; print(round(json.load(open('$dir/summary.json'))['wall_s'], 2))")
 }
 
+run_ours ours_auto 0
 run_ours ours_2threads 2
 run_ours ours_1thread 1
 run_peer liggghts_1 6 liggghts -in "$peers/liggghts_settle.in"
@@ -46,11 +47,11 @@ run_peer lammps_1 7 lmp -in "$peers/lammps_settle.in"
 run_peer lammps_2 7 "${mpirun_cmd[@]}" lmp -in "$peers/lammps_settle.in"
 
 printf '%-16s %10s %10s %14s\n' run wall_s loop_s final_mean_z_m
-for name in ours_2threads ours_1thread liggghts_1 liggghts_2 lammps_1 lammps_2; do
+for name in ours_auto ours_2threads ours_1thread liggghts_1 liggghts_2 lammps_1 lammps_2; do
   printf '%-16s %10s %10s %14s\n' "$name" "${seconds[$name]}" "${loop[$name]:-?}" "${mean_z[$name]:-?}"
 done
-python3 - "${seconds[ours_2threads]}" "${seconds[liggghts_1]}" "${seconds[liggghts_2]}" \
-  "${seconds[lammps_1]}" "${seconds[lammps_2]}" "${mean_z[ours_2threads]}" "${mean_z[liggghts_1]}" \
+python3 - "${seconds[ours_auto]}" "${seconds[liggghts_1]}" "${seconds[liggghts_2]}" \
+  "${seconds[lammps_1]}" "${seconds[lammps_2]}" "${mean_z[ours_auto]}" "${mean_z[liggghts_1]}" \
   "${mean_z[lammps_1]}" <<'PY'
 import sys
 ours, lg1, lg2, lm1, lm2 = map(float, sys.argv[1:6])

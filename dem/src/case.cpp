@@ -244,6 +244,7 @@ Case case_from_json(const json& j, const std::filesystem::path& base, const std:
     }
     c.setup.overlap_tolerance = f.number("overlap_tolerance", c.setup.overlap_tolerance);
     c.setup.threads = static_cast<int>(f.integer("threads", 0));
+    c.setup_threads_auto = c.setup.threads == 0;
     c.output = f.has("output") ? read_output(Fields(f.raw("output"), "output")) : OutputSpec{};
   }
   c.setup.material_names = materials.names.empty() ? std::vector<std::string>{"particle"} : materials.names;

@@ -48,6 +48,32 @@ class Outputs {
   std::vector<SnapshotIndexEntry> snapshots_;
 };
 
+// With threads "auto", a run probes now and then whether all threads or one are faster and uses the
+// faster: on a 2-core machine shared with other work every barrier of a 2-thread step can wait for a
+// descheduled partner, and then one thread is several times faster than two.
+class ThreadChooser {
+ public:
+  ThreadChooser(Simulation& sim, bool enabled) : sim_(sim), enabled_(enabled && sim.max_threads() > 1) {}
+  void before_step(long step) {
+    if (!enabled_) return;
+    const long phase = step % kWindow;
+    if (phase == 0) sim_.set_active_threads(sim_.max_threads()), start_ = Clock::now();
+    if (phase == kProbe) many_s_ = seconds_since(start_), sim_.set_active_threads(1), start_ = Clock::now();
+  }
+  void after_step(long step) {
+    if (!enabled_ || step % kWindow != 2 * kProbe - 1) return;
+    const double one_s = seconds_since(start_);
+    sim_.set_active_threads(one_s < many_s_ ? 1 : sim_.max_threads());
+  }
+
+ private:
+  static constexpr long kWindow = 4000, kProbe = 100;
+  Simulation& sim_;
+  bool enabled_;
+  Clock::time_point start_;
+  double many_s_ = 0;
+};
+
 nlohmann::json summary_of(const Case& c, const Simulation& sim, double wall_s, double setup_s, long steps_done) {
   double sum_z = 0, max_z = -1e300;
   for (const Vec3& p : sim.positions()) sum_z += p.z, max_z = std::max(max_z, p.z);
@@ -92,9 +118,12 @@ nlohmann::json run_case(Case c, const RunOptions& options) {
   Progress progress("dem " + c.name, static_cast<size_t>(steps), options.progress, "steps");
   const Clock::time_point start = Clock::now();
   long done = 0;
+  ThreadChooser chooser(sim, c.setup_threads_auto);
   try {
     for (; done < steps; ++done) {
+      chooser.before_step(done);
       sim.step();
+      chooser.after_step(done);
       outputs.observe(sim, done + 1 == steps);
       if ((done & 1023) == 0) progress.update(static_cast<size_t>(done));
     }

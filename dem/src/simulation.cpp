@@ -135,18 +135,19 @@ Simulation::Simulation(SimulationSetup setup) : setup_(std::move(setup)) {
   initialise_particles();
   // Below a few thousand particles a step takes microseconds and thread start-up would dominate.
   threads_ = x_.size() >= kMinParticlesForThreads || setup_.threads > 0 ? available_threads(setup_.threads) : 1;
+  max_threads_ = threads_;
   check_initial_overlaps();
   choose_time_step();
   skin_ = setup_.skin_m.value_or(0.0);
   if (!setup_.skin_m && !radius_.empty()) skin_ = 0.4 * *std::min_element(radius_.begin(), radius_.end());
   if (!(skin_ >= 0) || !std::isfinite(skin_)) throw Error("neighbour skin must be >= 0");
-  thread_force_.assign(threads_, std::vector<Vec3>(x_.size()));
-  thread_torque_.assign(threads_, std::vector<Vec3>(x_.size()));
-  thread_error_.assign(threads_, nullptr);
+  thread_force_.assign(max_threads_, std::vector<Vec3>(x_.size()));
+  thread_torque_.assign(max_threads_, std::vector<Vec3>(x_.size()));
+  thread_error_.assign(max_threads_, nullptr);
   wall_history_.assign(walls_.size() * x_.size(), ContactHistory{});
   wall_touching_.assign(x_.size(), 0);
   rebuild_list();
-  thread_flags_.assign(static_cast<size_t>(threads_ * kFlagStride), 0);
+  thread_flags_.assign(static_cast<size_t>(max_threads_ * kFlagStride), 0);
   point_damping_velocities();
   // Forces at t = 0, which the first step's half kick needs.
   if (threads_ > 1) {
@@ -256,6 +257,10 @@ void Simulation::set_external_forces(std::vector<Vec3> forces) {
   for (size_t i = 0; i < x_.size(); ++i)
     f_[i] += (forces.empty() ? Vec3{} : forces[i]) - (external_.empty() ? Vec3{} : external_[i]);
   external_ = std::move(forces);
+}
+
+void Simulation::set_active_threads(int threads) {
+  threads_ = std::clamp(threads, 1, max_threads_);
 }
 
 void Simulation::point_damping_velocities() {

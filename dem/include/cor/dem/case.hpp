@@ -26,6 +26,7 @@ struct Case {
   long steps = 0;                     // or, when 0, the number of steps covering duration_s
   std::optional<double> duration_s;
   OutputSpec output;
+  bool setup_threads_auto = true;  // threads not fixed by the case or the command line: probe 1 vs all
 };
 
 // Paths inside the case (positions file, table, materials) are relative to the case file's folder.

@@ -79,6 +79,9 @@ class Simulation {
   long steps() const { return steps_; }
   size_t size() const { return x_.size(); }
   int threads() const { return threads_; }
+  int max_threads() const { return max_threads_; }
+  // Threads used from the next step on, 1..max_threads() (results differ only by summation order).
+  void set_active_threads(int threads);
   // Undamped duration of the shortest possible contact (two lightest particles, or lightest on a wall).
   double shortest_contact_time() const { return shortest_contact_time_; }
 
@@ -155,7 +158,7 @@ class Simulation {
   NeighborList neighbors_;
   double dt_ = 0, skin_ = 0, shortest_contact_time_ = 0;
   long steps_ = 0, removed_ = 0;
-  int threads_ = 1;
+  int threads_ = 1, max_threads_ = 1;
 };
 
 }  // namespace cor::dem
