@@ -76,6 +76,7 @@ nlohmann::json summary_json(const TrackResult& r) {
   j["source"] = r.source;
   j["fps"] = r.fps;
   j["frames"] = r.frames_read;
+  j["full_frame_searches"] = r.full_frame_searches;
   j["frames_with_particle"] = std::count_if(r.detections.begin(), r.detections.end(), [](auto& d) { return d.found; });
   j["settings"] = r.settings;
   j["plate_y_px"] = optional_json(r.plate_y_px);

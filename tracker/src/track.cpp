@@ -422,8 +422,10 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
       const cv::Mat& frame = item.image;
       auto prediction = options.search_window ? predictor.predict(number / r.fps, r.fps) : std::nullopt;
       if (prediction) d = detector.detect(frame, prediction->first, prediction->second);
-      if (!prediction || !d.found || d.cut_by_window)
+      if (!prediction || !d.found || d.cut_by_window) {
         d = detector.detect(frame, std::nullopt, prediction ? std::optional(prediction->second) : std::nullopt);
+        ++r.full_frame_searches;
+      }
       second += (d.flags & kSecondParticle) != 0;
     }
     d.frame = number;

@@ -64,6 +64,7 @@ struct TrackResult {
   std::string source;
   double fps = 0;
   size_t frames_read = 0;
+  size_t full_frame_searches = 0;  // frames where the window around the prediction was not enough
   std::vector<Detection> detections;
   TrajectoryAnalysis analysis;
   std::vector<Bounce> bounces;
