@@ -536,9 +536,9 @@ TEST(RealClip, CorTrackFollowsTheBallWithSubPixelScatter) {
   EXPECT_LT(run.residual_rms_px, 0.02) << run.log;
 }
 
-// What the issue asks of plain `cor track` on the clip. Disabled: the automatic reference is the per-pixel
-// median of the 15 frames (frame 0 shows the ball), and that median still contains the ball, so the
-// differences are crescents and the bright centre: fragments, 9.4 px RMS (see docs/sources.md).
+// What the issue asks of plain `cor track` on the clip. A per-pixel median of the 15 frames would still
+// contain the ball (it moves 37 px, less than its diameter): 9.4 px RMS from fragments. The automatic
+// reference now detects that case and uses a row-median reference (track.cpp), as the test above does.
 TEST(RealClip, CorTrackWithTheAutomaticReference) {
   if (!fs::exists(kRealClip)) GTEST_SKIP() << kRealClip << " is not here";
   const fs::path out = fresh_dir("real_track_auto");
