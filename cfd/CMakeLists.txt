@@ -1,11 +1,12 @@
 # cfd: the volume-averaged gas phase (Model A, staggered MAC grid, fractional-step projection), the drag
 # laws (BVK, Wen-Yu, Gidaspow) and the particle <-> grid coupling written against plain spans, so that it
-# attaches to any particle integrator (the bundled DEM once it offers an external-force hook).
+# attaches to any particle integrator; coupled.cpp drives the bundled DEM through its external-force hook.
 add_library(cfd
   src/grid.cpp
   src/gas.cpp
   src/drag.cpp
   src/solver.cpp
-  src/coupling.cpp)
+  src/coupling.cpp
+  src/coupled.cpp)
 target_include_directories(cfd PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(cfd PUBLIC cor_common Eigen3::Eigen)
+target_link_libraries(cfd PUBLIC cor_common dem Eigen3::Eigen)
