@@ -105,7 +105,8 @@ void register_track(CLI::App& app) {
   auto args = std::make_shared<TrackArgs>();
   auto& o = args->options;
   auto* cmd = app.add_subcommand("track", "Track a particle in drop-test frames: impact/rebound velocity and COR of every bounce");
-  cmd->add_option("source", args->source, "Folder of frames (PNG, BMP, TIFF 8/16-bit, JPEG), ordered by the number in the name")
+  cmd->add_option("source", args->source, "Folder of frames (PNG, BMP, TIFF 8/16-bit, JPEG; ordered by the number in the name), "
+                  "a Photron .cih/.cihx (+ .mraw), a video file, or a multi-page TIFF")
       ->required();
   cmd->add_option("--out", args->out, "Output folder")->required();
   cmd->add_option("--fps", args->fps, "Frame rate (frames per second)")->check(CLI::PositiveNumber);
