@@ -78,10 +78,18 @@ std::string fingerprint(const Experiment& e, const TrackOptions& o) {
   return j.dump();
 }
 
+// The newest file the source reads: a folder's frames, or a camera header and its data beside it.
 fs::file_time_type newest_input(const fs::path& source) {
   fs::file_time_type newest = fs::last_write_time(source);
-  if (fs::is_directory(source))
+  if (fs::is_directory(source)) {
     for (const auto& entry : fs::directory_iterator(source)) newest = std::max(newest, entry.last_write_time());
+    return newest;
+  }
+  for (const char* sibling : {".mraw", ".cih", ".cihx"}) {
+    fs::path p = fs::path(source).replace_extension(sibling);
+    std::error_code ec;
+    if (fs::exists(p, ec)) newest = std::max(newest, fs::last_write_time(p));
+  }
   return newest;
 }
 
