@@ -63,11 +63,13 @@ class ThreadChooser {
   void after_step(long step) {
     if (!enabled_ || step % kWindow != 2 * kProbe - 1) return;
     const double one_s = seconds_since(start_);
-    sim_.set_active_threads(one_s < many_s_ ? 1 : sim_.max_threads());
+    // Asymmetric on purpose: a wrong "all threads" under load costs up to 10x, a wrong "one" at most 2x.
+    sim_.set_active_threads(many_s_ < kRequiredGain * one_s ? sim_.max_threads() : 1);
   }
 
  private:
-  static constexpr long kWindow = 4000, kProbe = 100;
+  static constexpr long kWindow = 2000, kProbe = 200;
+  static constexpr double kRequiredGain = 0.8;
   Simulation& sim_;
   bool enabled_;
   Clock::time_point start_;
