@@ -7,6 +7,8 @@ add_library(cfd
   src/drag.cpp
   src/solver.cpp
   src/coupling.cpp
-  src/coupled.cpp)
+  src/coupled.cpp
+  src/case.cpp
+  src/run.cpp)
 target_include_directories(cfd PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(cfd PUBLIC cor_common dem Eigen3::Eigen)

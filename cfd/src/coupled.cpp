@@ -48,13 +48,23 @@ StepReport CoupledSimulation::step() {
     external[i] = {d.x + p.x, d.y + p.y, d.z + p.z};
   }
   dem_.set_external_forces(std::move(external));
-  dem_.run(settings_.dem_steps_per_gas_step);
+  const int n = dem_steps_for_next_gas_step();
+  dem_.run(n);
   refresh_view();
   coupling_.deposit({positions_, velocities_, dem_.radii()});
   gas_.set_void_fraction(coupling_.void_fraction());
-  const StepReport report = gas_.step(gas_dt(), &exchange_);
+  const StepReport report = gas_.step(n * dem_.dt(), &exchange_);
   last_iterations_ = report.pressure_iterations;
   return report;
+}
+
+// As many DEM steps as the gas's stability limit at its current velocity allows (with a margin: the limit
+// is the solver's own check), at most the configured ratio. When not even one fits, the gas step refuses
+// and names the Courant number.
+int CoupledSimulation::dem_steps_for_next_gas_step() const {
+  if (!settings_.adaptive) return settings_.dem_steps_per_gas_step;
+  const double fit = std::floor(kStabilityMargin * gas_.max_stable_dt() / dem_.dt());
+  return static_cast<int>(std::clamp(fit, 1.0, static_cast<double>(settings_.dem_steps_per_gas_step)));
 }
 
 double CoupledSimulation::floor_area() const {

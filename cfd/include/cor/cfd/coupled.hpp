@@ -19,7 +19,10 @@
 namespace cor::cfd {
 
 struct CoupledSettings {
-  int dem_steps_per_gas_step = 10;
+  int dem_steps_per_gas_step = 10;  // with `adaptive`, the most per gas step
+  // Fewer DEM steps per gas step when the gas's Courant/viscous limit (at its current velocity) needs it:
+  // a spout's interstitial velocity changes by 2-3x as the bed above the slot opens.
+  bool adaptive = false;
   CouplingSettings coupling;
   // |g| for the bed weight and the gas column in the pressure drop; the solvers' own gravity (neither
   // exposes it) must be this, along -z.
@@ -51,7 +54,9 @@ class CoupledSimulation {
 
   // One gas step (n DEM steps). Throws cor::Error from either solver (Courant, pressure divergence, DEM).
   StepReport step();
-  double gas_dt() const { return dem_.dt() * settings_.dem_steps_per_gas_step; }
+  // The next gas step's dt (n DEM steps).
+  double gas_dt() const { return dem_.dt() * dem_steps_for_next_gas_step(); }
+  int dem_steps_for_next_gas_step() const;
   double time() const { return gas_.time(); }
 
   BedSample sample() const;
@@ -67,6 +72,7 @@ class CoupledSimulation {
   const GasSolver& gas() const { return gas_; }
 
  private:
+  static constexpr double kStabilityMargin = 0.9;
   void refresh_view();
   double floor_area() const;
   double layer_mean_pressure(int k) const;
