@@ -4,6 +4,7 @@
 
 #include "cor/common/error.hpp"
 #include "cor/common/progress.hpp"
+#include "cor/fitting/materials.hpp"
 #include "cor/tracker/batch.hpp"
 
 namespace {
@@ -11,12 +12,31 @@ struct BatchArgs {
   std::string manifest, out;
   int parallel = 2;
   bool force = false, quiet = false;
-  std::string mode = "subtract";
+  std::string mode = "subtract", materials;
 };
+
+// Experiments whose materials the fit could not use are refused before tracking, by manifest line.
+std::vector<std::string> unknown_materials(const std::vector<cor::tracker::Experiment>& experiments,
+                                           const std::string& materials_file) {
+  auto db = cor::fitting::MaterialDatabase::bundled();
+  if (!materials_file.empty()) db.merge(cor::fitting::MaterialDatabase::load(materials_file));
+  std::vector<std::string> problems;
+  for (const auto& e : experiments)
+    for (const auto& name : {e.particle, e.plate})
+      if (!db.contains(name))
+        problems.push_back(e.manifest_line + ": unknown material '" + name + "' (add it with --materials FILE)");
+  return problems;
+}
 
 void run_track_batch(const BatchArgs& args) {
   using namespace cor::tracker;
   auto experiments = read_manifest(args.manifest);
+  auto problems = unknown_materials(experiments, args.materials);
+  if (!problems.empty()) {
+    std::string text;
+    for (const auto& p : problems) text += "\n  " + p;
+    throw cor::Error(args.manifest + ": materials not in the database:" + text);
+  }
   BatchOptions options;
   options.parallel = args.parallel;
   options.force = args.force;
@@ -63,6 +83,7 @@ void register_track_batch(CLI::App& app) {
   cmd->add_option("--out", args->out, "Output folder: one folder per experiment and dataset.csv")->required();
   cmd->add_option("--parallel", args->parallel, "Experiments tracked at once")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--mode", args->mode, "subtract (default) or thesis")->capture_default_str();
+  cmd->add_option("--materials", args->materials, "Extra material database (CSV, as data_samples/fitting/materials.csv)");
   cmd->add_flag("--force", args->force, "Re-track experiments whose outputs are up to date");
   cmd->add_flag("--quiet", args->quiet, "No progress display");
   cmd->callback([args] { run_track_batch(*args); });

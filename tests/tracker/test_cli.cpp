@@ -126,3 +126,32 @@ TEST(Cli, OutputsAreWrittenWholeOrNotAtAll) {
   for (const auto& e : fs::directory_iterator(out))
     EXPECT_EQ(e.path().filename().string().rfind(".tmp.", 0), std::string::npos) << e.path();
 }
+
+TEST(Cli, BatchRefusesUnknownMaterialsByLine) {
+  fs::path manifest = dir("manifest") / "m.csv";
+  fs::create_directories(manifest.parent_path());
+  std::ofstream(manifest) << "source,particle,plate,diameter_mm,temperature_C,fps,mm_per_px\n"
+                          << rendered_drop().string() << ",glass,unobtainium,4,25,4000,0.1\n";
+  CliRun r = run_cor("track-batch " + manifest.string() + " --out " + dir("o7").string() + " --quiet");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.output.find("m.csv:2"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("unobtainium"), std::string::npos) << r.output;
+}
+
+TEST(Cli, BatchWritesTheDataset) {
+  fs::path manifest = dir("manifest_ok") / "m.csv";
+  fs::create_directories(manifest.parent_path());
+  std::ofstream(manifest) << "experiment,source,particle,plate,diameter_mm,temperature_K,fps,mm_per_px\n"
+                          << "drop," << rendered_drop().string() << ",glass,steel,4,298.15,4000,0.1\n";
+  fs::path out = dir("o8");
+  CliRun r = run_cor("track-batch " + manifest.string() + " --out " + out.string() + " --quiet");
+  ASSERT_EQ(r.status, 0) << r.output;
+  auto data = cor::read_csv(out / "dataset.csv");
+  for (const char* c : {"experiment", "source", "particle", "plate", "diameter_mm", "temperature_K", "bounce",
+                        "t_impact_s", "v_impact_mps", "v_rebound_mps", "cor", "cor_std", "flags"})
+    EXPECT_TRUE(data.has_column(c)) << c;
+  ASSERT_EQ(data.size(), 1u);
+  EXPECT_NEAR(data.number(0, data.column("cor")), 0.8, 0.005);
+  EXPECT_TRUE(fs::exists(out / "dataset.h5"));
+  EXPECT_TRUE(fs::exists(out / "drop" / "track.h5"));
+}
