@@ -7,6 +7,7 @@
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
 #include "cor/common/strings.hpp"
+#include "temp_path.hpp"
 
 namespace fs = std::filesystem;
 
@@ -47,7 +48,7 @@ TEST(Strings, FormatDoubleRoundTrips) {
 }
 
 TEST(Files, AtomicWriteLeavesNoTemporaryOnFailure) {
-  fs::path dir = fs::temp_directory_path() / "cor_test_atomic";
+  fs::path dir = cor::test::temp_path("atomic");
   fs::remove_all(dir);
   cor::write_file_atomic(dir / "a.txt", "hello");
   EXPECT_EQ(cor::read_text_file(dir / "a.txt"), "hello");

@@ -9,6 +9,7 @@
 
 #include "cor/common/csv.hpp"
 #include "cor/common/files.hpp"
+#include "temp_path.hpp"
 
 namespace fs = std::filesystem;
 
@@ -21,7 +22,7 @@ int run(const std::string& arguments) {
 }
 
 fs::path scratch(const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("cor_dem_cli_" + name);
+  const fs::path dir = cor::test::temp_path("dem_cli_" + name);
   fs::remove_all(dir);
   return dir;
 }

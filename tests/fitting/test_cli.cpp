@@ -8,6 +8,7 @@
 
 #include "cor/common/files.hpp"
 #include "cor/common/strings.hpp"
+#include "temp_path.hpp"
 
 namespace fs = std::filesystem;
 
@@ -19,7 +20,7 @@ struct CommandRun {
 };
 
 CommandRun run(const std::string& args) {
-  const fs::path err_file = fs::temp_directory_path() / "cor_test_fitting_cli.err";
+  const fs::path err_file = cor::test::temp_path("fitting_cli.err");
   const std::string command = std::string(COR_EXE) + " " + args + " 2>" + err_file.string();
   CommandRun r{};
   FILE* pipe = popen(command.c_str(), "r");
@@ -69,7 +70,7 @@ TEST(CorEval, BadCommandLinesAndFiles) {
   const CommandRun unknown = run("eval --pair glass:unobtainium --v 1");
   EXPECT_EQ(unknown.status, 1);
   EXPECT_NE(unknown.err.find("unknown material 'unobtainium'"), std::string::npos);
-  const fs::path bad = fs::temp_directory_path() / "cor_test_fitting_bad_table.json";
+  const fs::path bad = cor::test::temp_path("fitting_bad_table.json");
   cor::write_file_atomic(bad, "{\"bands\": 3}");
   const CommandRun malformed = run("eval --table " + bad.string() + " --E-star 5 --v 1");
   EXPECT_EQ(malformed.status, 1);
@@ -78,7 +79,7 @@ TEST(CorEval, BadCommandLinesAndFiles) {
 }
 
 TEST(CorFit, SampleDatasetWritesTheTableAndRefusesNarrowPairs) {
-  const fs::path out = fs::temp_directory_path() / "cor_test_fitting_cli_fit";
+  const fs::path out = cor::test::temp_path("fitting_cli_fit");
   fs::remove_all(out);
   const CommandRun r = run("fit data_samples/fitting/synthetic_dataset.csv --out " + out.string() + " --bootstrap 50 --no-plots");
   ASSERT_EQ(r.status, 0) << r.err;

@@ -7,6 +7,7 @@
 #include "cor/common/files.hpp"
 #include "cor/fitting/export.hpp"
 #include "fit_test_data.hpp"
+#include "temp_path.hpp"
 
 using namespace cor::fitting;
 namespace fs = std::filesystem;
@@ -45,7 +46,7 @@ void expect_same_numbers(const CoefficientTable& a, const CoefficientTable& b) {
 
 TEST(Export, JsonCsvAndHdf5RoundTrip) {
   const FitResult fit = small_fit();
-  const fs::path dir = fs::temp_directory_path() / "cor_test_fitting_export";
+  const fs::path dir = cor::test::temp_path("fitting_export");
   fs::remove_all(dir);
   write_fit_outputs(fit, dir, true);
   const CoefficientTable json = CoefficientTable::load_json(dir / "table.json");
@@ -72,7 +73,7 @@ TEST(Export, Table62CsvHasTheThesisColumns) {
 }
 
 TEST(Export, UnreadableHdf5IsAnError) {
-  const fs::path path = fs::temp_directory_path() / "cor_test_fitting_not.h5";
+  const fs::path path = cor::test::temp_path("fitting_not.h5");
   cor::write_file_atomic(path, "not hdf5");
   EXPECT_THROW(read_table_hdf5(path), cor::Error);
 }

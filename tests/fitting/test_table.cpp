@@ -7,6 +7,7 @@
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
 #include "cor/fitting/table.hpp"
+#include "temp_path.hpp"
 
 using namespace cor::fitting;
 namespace fs = std::filesystem;
@@ -14,7 +15,7 @@ namespace fs = std::filesystem;
 namespace {
 
 fs::path scratch_dir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("cor_test_fitting_" + name);
+  fs::path dir = cor::test::temp_path("fitting_" + name);
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;

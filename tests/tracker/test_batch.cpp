@@ -2,6 +2,7 @@
 // on; up-to-date experiments skipped; the HDF5 copy holds the same numbers as the CSV.
 #include <gtest/gtest.h>
 #include <hdf5.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -11,12 +12,14 @@
 #include "cor/common/error.hpp"
 #include "cor/tracker/batch.hpp"
 #include "cor/tracker/synth.hpp"
+#include "temp_path.hpp"
 
 using namespace cor::tracker;
 namespace fs = std::filesystem;
 
 namespace {
-fs::path root() { return fs::temp_directory_path() / "cor_batch_test"; }
+// Per process: CTest runs the tests of this file in parallel processes.
+fs::path root() { return cor::test::temp_path("batch"); }
 
 void render(const fs::path& dir, double height_m, double cor) {
   SynthPhysics p;

@@ -2,6 +2,7 @@
 // exit statuses (0 ok, 1 input/run failed, 2 bad command line) and messages that name the problem.
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -11,6 +12,7 @@
 
 #include "cor/common/csv.hpp"
 #include "cor/tracker/synth.hpp"
+#include "temp_path.hpp"
 
 namespace fs = std::filesystem;
 
@@ -21,7 +23,7 @@ struct CliRun {
 };
 
 CliRun run_cor(const std::string& args) {
-  fs::path log = fs::temp_directory_path() / "cor_cli_test.log";
+  fs::path log = cor::test::temp_path("cli.log");
   std::string cmd = std::string(COR_EXE) + " " + args + " > " + log.string() + " 2>&1";
   int raw = std::system(cmd.c_str());
   std::ifstream in(log);
@@ -30,8 +32,9 @@ CliRun run_cor(const std::string& args) {
   return {WIFEXITED(raw) ? WEXITSTATUS(raw) : -1, ss.str()};
 }
 
+// Per process: CTest runs the tests of this file in parallel processes.
 fs::path dir(const std::string& name) {
-  fs::path d = fs::temp_directory_path() / ("cor_cli_" + name);
+  fs::path d = cor::test::temp_path("cli_" + name);
   fs::remove_all(d);
   return d;
 }

@@ -7,13 +7,14 @@
 
 #include "cor/common/error.hpp"
 #include "cor/tracker/frame_source.hpp"
+#include "temp_path.hpp"
 
 namespace fs = std::filesystem;
 using cor::tracker::FolderSource;
 
 namespace {
 fs::path fresh_dir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("cor_fs_" + name);
+  fs::path dir = cor::test::temp_path("fs_" + name);
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;

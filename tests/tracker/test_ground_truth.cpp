@@ -8,6 +8,7 @@
 
 #include "cor/tracker/synth.hpp"
 #include "cor/tracker/track.hpp"
+#include "temp_path.hpp"
 
 using namespace cor::tracker;
 namespace fs = std::filesystem;
@@ -40,7 +41,7 @@ struct Outcome {
 };
 
 Outcome run(const Scenario& s, const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("cor_truth_" + name);
+  fs::path dir = cor::test::temp_path("truth_" + name);
   fs::remove_all(dir);
   SynthTruth truth = render_drop_test(s.physics, s.camera, dir);
   FolderSource source(dir);

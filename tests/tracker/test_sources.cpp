@@ -16,6 +16,7 @@
 #include "cor/common/csv.hpp"
 #include "cor/common/error.hpp"
 #include "cor/tracker/camera_sources.hpp"
+#include "temp_path.hpp"
 
 namespace fs = std::filesystem;
 using namespace cor::tracker;
@@ -23,7 +24,7 @@ using namespace cor::tracker;
 namespace {
 
 fs::path fresh_dir(const std::string& name) {
-  fs::path dir = fs::temp_directory_path() / ("cor_src_" + name);
+  fs::path dir = cor::test::temp_path("src_" + name);
   fs::remove_all(dir);
   fs::create_directories(dir);
   return dir;
