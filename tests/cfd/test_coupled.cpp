@@ -13,13 +13,7 @@
 #include "cor/dem/insertion.hpp"
 #include "cor/dem/restitution.hpp"
 
-#if defined(__SANITIZE_ADDRESS__)
-#define COR_TEST_SANITIZED 1
-#elif defined(__has_feature)
-#if __has_feature(address_sanitizer)
-#define COR_TEST_SANITIZED 1
-#endif
-#endif
+#include "sanitized.hpp"
 
 namespace {
 
@@ -64,6 +58,7 @@ dem::SimulationSetup bed_setup(std::vector<dem::Vec3> positions) {
   // Restarts from a settled bed keep its resting overlaps (weight of ~20 layers / k: ~2% of r); the
   // contact histories start afresh, which a bed at rest does not notice.
   s.overlap_tolerance = 0.05;
+  s.threads = 1;  // two threads on a shared 2-core machine wait at every barrier
   return s;
 }
 
