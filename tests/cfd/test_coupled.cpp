@@ -23,7 +23,7 @@ namespace dem = cor::dem;
 constexpr double kGravity = 9.81;
 constexpr double kDiameter = 4.04e-3, kDensity = 2526, kStiffness = 800;
 #ifdef COR_TEST_SANITIZED
-constexpr int kCellsX = 4, kCellsY = 3, kLayers = 24;  // 168 particles under the sanitizers (10x slower)
+constexpr int kCellsX = 6, kCellsY = 3, kLayers = 12;  // 252 particles under the sanitizers (10-50x slower)
 #else
 constexpr int kCellsX = 8, kCellsY = 4, kLayers = 18;  // 648 particles, a bed ~6 cells high
 #endif
