@@ -36,7 +36,11 @@ struct Stats {
 // Time-averaged quantities over the averaging window.
 struct Window {
   Stats dp, height, top, ke_t, ke_r;
-  std::vector<double> t, dp_series;  // every sample, for the plot
+};
+
+// Every series row's pressure drop, for the plot (the whole run: the start-up shows how the bed lifts).
+struct PressureTrace {
+  std::vector<double> t, dp;
 };
 
 class Recorder {
@@ -54,6 +58,8 @@ class Recorder {
     const BedSample s = cpl_.sample();
     if (in_window) add_to_window(s);
     if (gas_step % c_.series_every != 0) return;
+    trace_.t.push_back(s.time_s);
+    trace_.dp.push_back(s.pressure_drop_Pa);
     series_.add_row({format_double(s.time_s), std::to_string(s.particles), format_double(s.bed_height_m),
                      format_double(s.top_height_m), format_double(s.bed_height_m / h0_),
                      format_double(s.pressure_drop_Pa), format_double(s.pressure_drop_Pa / weight_),
@@ -91,8 +97,6 @@ class Recorder {
     w_.top.add(s.top_height_m);
     w_.ke_t.add(s.ke_translational_J);
     w_.ke_r.add(s.ke_rotational_J);
-    w_.t.push_back(s.time_s);
-    w_.dp_series.push_back(s.pressure_drop_Pa);
     profile_.accumulate(cpl_.dem());
   }
 
@@ -107,9 +111,11 @@ class Recorder {
   }
 
   void plot_pressure(const std::filesystem::path& dir) const {
-    if (w_.t.size() < 2) return;
-    Plot plot("Pressure drop over the bed (averaging window)", "time since gas start (s)", "pressure drop (Pa)");
-    plot.line(w_.t, w_.dp_series, palette(0), "dp").horizontal_line(weight_, palette(1));
+    if (trace_.t.size() < 2) return;
+    Plot plot("Pressure drop over the bed (horizontal: buoyant bed weight per area; vertical: averaging starts)",
+              "time since gas start (s)", "pressure drop (Pa)");
+    plot.line(trace_.t, trace_.dp, palette(0), "dp").horizontal_line(weight_, palette(1));
+    plot.vertical_line(c_.average_from_s, palette(7));
     plot.save_png(dir / "pressure_drop.png");
   }
 
@@ -132,6 +138,7 @@ class Recorder {
   CsvWriter series_;
   VelocityProfile profile_;
   Window w_;
+  PressureTrace trace_;
 };
 
 void settle(dem::Simulation& sim, const CfdCase& c, bool progress) {
