@@ -112,7 +112,7 @@ class Recorder {
 
   void plot_pressure(const std::filesystem::path& dir) const {
     if (trace_.t.size() < 2) return;
-    Plot plot("Pressure drop over the bed (horizontal: buoyant bed weight per area; vertical: averaging starts)",
+    Plot plot("Pressure drop (horizontal: buoyant bed weight; vertical: averaging starts)",
               "time since gas start (s)", "pressure drop (Pa)");
     plot.line(trace_.t, trace_.dp, palette(0), "dp").horizontal_line(weight_, palette(1));
     plot.vertical_line(c_.average_from_s, palette(7));

@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <numbers>
+#include <string>
+#include <unistd.h>
 
 #include "cor/cfd/case.hpp"
 #include "cor/cfd/run.hpp"
@@ -73,7 +75,8 @@ TEST(CfdCase, ShortRunWritesTheContractOutputs) {
   j["coupling"]["average_from_s"] = t / 2;
   j["coupling"]["series_every"] = 5;
   const CfdCase c = from(j);
-  const fs::path out = fs::temp_directory_path() / "cor_test_cfd_case";
+  // Per process: a Release and a sanitizer build may run this test at the same time.
+  const fs::path out = fs::temp_directory_path() / ("cor_test_cfd_case_" + std::to_string(::getpid()));
   fs::remove_all(out);
   const json s = run_cfd_case(c, {out, false});
   EXPECT_EQ(s["status"], "ok");
