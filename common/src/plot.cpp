@@ -176,10 +176,15 @@ void Plot::save_png(const std::filesystem::path& path, int width, int height) co
   int lh = std::min(ylabel.rows, height - ly);
   ylabel(cv::Rect(0, 0, ylabel.cols, lh)).copyTo(img(cv::Rect(4, ly, ylabel.cols, lh)));
 
+  // The legend sits in the top-right corner, as wide as its longest label (long labels are cut).
+  int label_width = 0;
+  for (const auto& s : series_)
+    if (!s.label.empty()) label_width = std::max(label_width, cv::getTextSize(s.label, font, 0.45, 1, nullptr).width);
+  label_width = std::min(label_width, area.width / 2);
   int legend_y = area.y + 18;
   for (const auto& s : series_) {
     if (s.label.empty()) continue;
-    cv::Point at(area.x + area.width - 260, legend_y);
+    cv::Point at(area.x + area.width - label_width - 44, legend_y);
     if (s.is_line)
       cv::line(img, at + cv::Point(0, -5), at + cv::Point(24, -5), bgr(s.colour), 2, cv::LINE_AA);
     else
