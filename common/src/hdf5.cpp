@@ -76,6 +76,12 @@ void write_double_attribute(hid_t object, const std::string& name, double value)
   check(H5Awrite(attr, H5T_NATIVE_DOUBLE, &value), "write attribute " + name);
 }
 
+void write_provenance(hid_t file, const std::string& format, double format_version) {
+  write_string_attribute(file, "format", format);
+  write_double_attribute(file, "format_version", format_version);
+  write_string_attribute(file, "program", "cor " COR_VERSION);
+}
+
 void write_file(const std::filesystem::path& path, const std::function<void(hid_t file)>& fill) {
   write_atomic_with(path, [&](const std::filesystem::path& tmp) {
     Handle file = create_file(tmp);

@@ -128,9 +128,7 @@ double read_double_attribute(hid_t object, const std::string& name) {
 
 void write_fit_hdf5(const FitResult& r, const std::filesystem::path& path) {
   cor::h5::write_file(path, [&](hid_t file) {
-    write_string_attribute(file, "format", "cor.fit");
-    write_double_attribute(file, "format_version", 1);
-    write_string_attribute(file, "program", std::string("cor ") + COR_VERSION);
+    write_provenance(file, "cor.fit");
     write_string_attribute(file, "dataset", r.table.metadata.value("dataset", ""));
     write_string_attribute(file, "units", "E* GPa, v m/s, T K");
     write_double_attribute(file, "e_min", r.table.e_min);

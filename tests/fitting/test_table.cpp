@@ -14,12 +14,7 @@ namespace fs = std::filesystem;
 
 namespace {
 
-fs::path scratch_dir(const std::string& name) {
-  fs::path dir = cor::test::temp_path("fitting_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path scratch_dir(const std::string& name) { return cor::test::fresh_dir("fitting_" + name); }
 
 std::string error_of(const std::string& json_text) {
   try {

@@ -13,12 +13,7 @@ namespace fs = std::filesystem;
 using cor::tracker::FolderSource;
 
 namespace {
-fs::path fresh_dir(const std::string& name) {
-  fs::path dir = cor::test::temp_path("fs_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path fresh_dir(const std::string& name) { return cor::test::fresh_dir("fs_" + name); }
 void write_frame(const fs::path& p, int value, int depth = CV_8U) {
   cv::Mat m(8, 10, depth, cv::Scalar(value));
   ASSERT_TRUE(cv::imwrite(p.string(), m));

@@ -23,12 +23,7 @@ using namespace cor::tracker;
 
 namespace {
 
-fs::path fresh_dir(const std::string& name) {
-  fs::path dir = cor::test::temp_path("src_" + name);
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  return dir;
-}
+fs::path fresh_dir(const std::string& name) { return cor::test::fresh_dir("src_" + name); }
 
 void write_bytes(const fs::path& p, const std::vector<unsigned char>& bytes) {
   std::ofstream out(p, std::ios::binary);

@@ -213,9 +213,7 @@ void write_dataset_hdf5(const BatchResult& result, const std::filesystem::path& 
     }
   }
   h5::write_file(path, [&](hid_t file) {
-    write_string_attribute(file, "format", "cor.dataset");
-    write_double_attribute(file, "format_version", 1);
-    write_string_attribute(file, "program", "cor " COR_VERSION);
+    write_provenance(file, "cor.dataset");
     Handle g = group(file, "dataset");
     write_strings(g, "experiment", experiment);
     write_strings(g, "source", source);

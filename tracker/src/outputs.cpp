@@ -115,9 +115,7 @@ nlohmann::json summary_json(const TrackResult& r) {
 void write_track_hdf5(const TrackResult& r, const fs::path& path) {
   using namespace cor::h5;
   h5::write_file(path, [&](hid_t file) {
-    write_string_attribute(file, "format", "cor.track");
-    write_double_attribute(file, "format_version", 1);
-    write_string_attribute(file, "program", "cor " COR_VERSION);
+    write_provenance(file, "cor.track");
     write_string_attribute(file, "created_utc", utc_now());
     write_string_attribute(file, "source", r.source);
     write_double_attribute(file, "fps", r.fps);

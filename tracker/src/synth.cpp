@@ -100,7 +100,8 @@ struct Flight {
 };
 }  // namespace
 
-DropTrajectory::DropTrajectory(const SynthPhysics& p, double until_s) : radius_(p.diameter_m / 2) {
+DropTrajectory::DropTrajectory(const SynthPhysics& p, double until_s)
+    : radius_(p.diameter_m / 2), gravity_(p.gravity_mps2) {
   if (!(p.diameter_m > 0 && p.density_kg_m3 > 0 && p.drop_height_m >= 0 && p.gravity_mps2 > 0))
     throw UsageError("synth: diameter, density and gravity must be > 0 and the drop height >= 0");
   const double mass = p.density_kg_m3 * M_PI / 6 * std::pow(p.diameter_m, 3);
@@ -148,7 +149,8 @@ cv::Vec4d DropTrajectory::state_at(double t) const {
     const auto& last = samples_.back();
     if (rest_time_ >= 0) return last.s;
     double h = t - last.t;  // beyond the integrated range: ballistic extrapolation
-    return {last.s[0] + last.s[2] * h, last.s[1] + last.s[3] * h - 0.5 * 9.81 * h * h, last.s[2], last.s[3] - 9.81 * h};
+    return {last.s[0] + last.s[2] * h, last.s[1] + last.s[3] * h - 0.5 * gravity_ * h * h, last.s[2],
+            last.s[3] - gravity_ * h};
   }
   auto it = std::upper_bound(samples_.begin(), samples_.end(), t, [](double v, const Sample& s) { return v < s.t; });
   const Sample& b = *it;
@@ -340,7 +342,8 @@ SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& cam,
   auto worker = [&] {
     for (int k = next++; k < frames && !failed; k = next++) {
       double t = start + k / cam.fps;
-      double speed = std::hypot(trajectory.state_at(t)[2], trajectory.state_at(t)[3]) * 1000 / cam.mm_per_px;
+      const cv::Vec4d now = trajectory.state_at(t);
+      double speed = std::hypot(now[2], now[3]) * 1000 / cam.mm_per_px;
       int samples = std::clamp(static_cast<int>(std::ceil(speed * cam.exposure_s / 0.25)) + 1, 1, 256);
       std::vector<cv::Point2d> centres;
       for (int j = 0; j < samples; ++j) {

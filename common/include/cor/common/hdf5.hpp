@@ -37,6 +37,9 @@ void write_strings(hid_t parent, const std::string& name, const std::vector<std:
 void write_string_attribute(hid_t object, const std::string& name, const std::string& value);
 void write_double_attribute(hid_t object, const std::string& name, double value);
 
+// The attributes every project file starts with: format name, format version, program.
+void write_provenance(hid_t file, const std::string& format, double format_version = 1);
+
 // Writes a whole HDF5 file atomically (temporary name, then rename): `fill` gets the open file.
 void write_file(const std::filesystem::path& path, const std::function<void(hid_t file)>& fill);
 

@@ -91,6 +91,7 @@ class DropTrajectory {
   std::vector<TruthBounce> bounces_;
   double rest_time_ = -1;
   double radius_;
+  double gravity_;
 };
 
 // Renders the frames into `folder` (frame_00000.<ext>, ...) and writes `truth.json`; returns the truth.
