@@ -62,18 +62,8 @@ size_t BatchResult::failed() const {
 namespace {
 // What the outputs depend on: the settings and the experiment's row. Stored in the ".done" marker.
 std::string fingerprint(const Experiment& e, const TrackOptions& o) {
-  nlohmann::json j{{"settings", o.fps ? nlohmann::json(*o.fps) : nlohmann::json()},
+  nlohmann::json j{{"settings", settings_json(o, o.fps.value_or(0))},
                    {"source", fs::absolute(e.source).string()},
-                   {"fps", e.fps ? nlohmann::json(*e.fps) : nlohmann::json()},
-                   {"mm_per_px", e.mm_per_px ? nlohmann::json(*e.mm_per_px) : nlohmann::json()},
-                   {"diameter_mm", e.diameter_mm},
-                   {"mode", static_cast<int>(o.detect.mode)},
-                   {"velocity", static_cast<int>(o.velocity)},
-                   {"background", static_cast<int>(o.background)},
-                   {"threshold", o.detect.threshold ? nlohmann::json(*o.detect.threshold) : nlohmann::json()},
-                   {"scale_from", static_cast<int>(o.scale_from)},
-                   {"accel_g", o.accel_fixed_to_g},
-                   {"min_fit_points", o.min_fit_points},
                    {"version", COR_VERSION}};
   return j.dump();
 }

@@ -342,6 +342,22 @@ Bounce to_si(const BounceMeasurement& m, double mm_per_px) {
   return b;
 }
 
+
+void add_scale_warnings(TrackResult& r) {
+  const auto& s = r.scale;
+  auto compare = [&](const std::optional<double>& a, const char* an, const std::optional<double>& b, const char* bn) {
+    if (!a || !b) return;
+    double rel = (*a - *b) / *b;
+    if (std::abs(rel) > 0.02)
+      r.warnings.push_back(std::string("the ") + an + " scale differs from the " + bn + " scale by " +
+                           format_sig(100 * rel, 3) + "%");
+  };
+  compare(s.diameter_mm_per_px, "diameter", s.given_mm_per_px, "given");
+  compare(s.gravity_mm_per_px, "gravity", s.given_mm_per_px ? s.given_mm_per_px : s.diameter_mm_per_px,
+          s.given_mm_per_px ? "given" : "diameter");
+}
+}  // namespace
+
 nlohmann::json settings_json(const TrackOptions& o, double fps) {
   auto opt = [](const std::optional<double>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); };
   const char* backgrounds[] = {"auto", "first_frame", "median", "rows", "file"};
@@ -366,21 +382,6 @@ nlohmann::json settings_json(const TrackOptions& o, double fps) {
           {"min_fit_points", o.min_fit_points},
           {"search_window", o.search_window}};
 }
-
-void add_scale_warnings(TrackResult& r) {
-  const auto& s = r.scale;
-  auto compare = [&](const std::optional<double>& a, const char* an, const std::optional<double>& b, const char* bn) {
-    if (!a || !b) return;
-    double rel = (*a - *b) / *b;
-    if (std::abs(rel) > 0.02)
-      r.warnings.push_back(std::string("the ") + an + " scale differs from the " + bn + " scale by " +
-                           format_sig(100 * rel, 3) + "%");
-  };
-  compare(s.diameter_mm_per_px, "diameter", s.given_mm_per_px, "given");
-  compare(s.gravity_mm_per_px, "gravity", s.given_mm_per_px ? s.given_mm_per_px : s.diameter_mm_per_px,
-          s.given_mm_per_px ? "given" : "diameter");
-}
-}  // namespace
 
 TrackResult track(const FrameSource& source, const TrackOptions& options) {
   const auto started = std::chrono::steady_clock::now();

@@ -77,6 +77,9 @@ struct TrackResult {
 
 TrackResult track(const FrameSource& source, const TrackOptions& options);
 
+// Every setting that changes a result, as recorded in summary.json.
+nlohmann::json settings_json(const TrackOptions& options, double fps);
+
 // trajectory.csv, bounces.csv, summary.json, trajectory.png in `out`, each written atomically.
 void write_track_outputs(const TrackResult& result, const std::filesystem::path& out);
 // The readable table for a terminal.
