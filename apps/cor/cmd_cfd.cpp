@@ -1,14 +1,10 @@
 // cor cfd: the coupled CFD-DEM runs (docs/cfd.md). `run` runs a case file: settling, then gas and
 // particles together; time series, velocity profiles, summary JSON and plots in the output folder.
 #include <CLI/CLI.hpp>
-#include <cstdio>
 #include <memory>
-#include <optional>
 #include <string>
 
-#include "cor/cfd/case.hpp"
 #include "cor/cfd/run.hpp"
-#include "cor/common/files.hpp"
 
 namespace {
 
@@ -16,24 +12,19 @@ using namespace cor::cfd;
 
 struct CfdRunCommand {
   std::string case_file, out, restitution, summary;
+  int threads = 0;
   bool quiet = false;
 };
 
 void run_cfd_command(const CfdRunCommand& o) {
-  const std::optional<std::string> restitution = o.restitution.empty() ? std::nullopt : std::optional(o.restitution);
-  const CfdCase c = load_cfd_case(o.case_file, restitution);
-  CfdRunOptions options;
-  options.out_dir = o.out.empty() ? std::filesystem::path("out/cfd") / c.name : std::filesystem::path(o.out);
-  options.progress = !o.quiet;
-  const nlohmann::json s = run_cfd_case(c, options);
-  if (!o.summary.empty()) cor::write_file_atomic(o.summary, s.dump(2) + "\n");
-  if (o.quiet) return;
-  std::printf("%s (%s): %zu particles, bed expansion %.3f, dp %.1f +- %.1f Pa (bed weight %.1f Pa/m^2), "
-              "KE per particle %.3g J translational, %.3g J rotational; %.0f s wall per simulated s\noutputs in %s\n",
-              c.name.c_str(), s["restitution"].get<std::string>().c_str(), s["particles"].get<size_t>(),
-              s["bed_expansion_ratio"].get<double>(), s["dp_mean_Pa"].get<double>(), s["dp_std_Pa"].get<double>(),
-              s["bed_weight_per_area_Pa"].get<double>(), s["ke_translational_J"].get<double>(),
-              s["ke_rotational_J"].get<double>(), s["wall_s_per_simulated_s"].get<double>(), options.out_dir.c_str());
+  CaseFileRun run;
+  run.case_file = o.case_file;
+  run.out_dir = o.out;
+  run.summary = o.summary;
+  if (!o.restitution.empty()) run.restitution = o.restitution;
+  run.threads = o.threads;
+  run.quiet = o.quiet;
+  run_cfd_case_file(run);
 }
 
 void add_run(CLI::App& cfd) {
@@ -43,6 +34,7 @@ void add_run(CLI::App& cfd) {
   cmd->add_option("--out", o->out, "output folder (default out/cfd/<case>)");
   cmd->add_option("--restitution", o->restitution, "replace the case's restitution: constant:E or table (the dynamic law)");
   cmd->add_option("--summary", o->summary, "also write the summary JSON here");
+  cmd->add_option("--threads", o->threads, "DEM threads (default: the case's)");
   cmd->add_flag("--quiet", o->quiet, "no progress, no report");
   cmd->callback([o] { run_cfd_command(*o); });
 }

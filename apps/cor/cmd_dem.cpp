@@ -1,5 +1,5 @@
 // cor dem: the soft-sphere DEM. `freefall` is the thesis's free-fall validation (Section 6.6); `run` runs
-// a case file (docs/dem.md).
+// a case file (docs/dem.md); a case with a gas section runs coupled with the gas phase (docs/cfd.md).
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <memory>
@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "cor/cfd/run.hpp"
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
 #include "cor/common/strings.hpp"
@@ -125,6 +126,16 @@ struct RunCommandOptions {
 };
 
 void run_case_command(const RunCommandOptions& o) {
+  if (cfd::is_cfd_case_file(o.case_file)) {  // a case with a gas section: the coupled CFD-DEM run (docs/cfd.md)
+    cfd::CaseFileRun run;
+    run.case_file = o.case_file;
+    run.out_dir = o.out;
+    run.summary = o.summary;
+    run.threads = o.threads;
+    run.quiet = o.quiet;
+    cfd::run_cfd_case_file(run);
+    return;
+  }
   Case c = load_case(o.case_file);
   if (o.threads > 0) c.setup.threads = o.threads, c.setup_threads_auto = false;
   RunOptions options;
@@ -145,7 +156,7 @@ void run_case_command(const RunCommandOptions& o) {
 
 void add_run(CLI::App& dem) {
   auto o = std::make_shared<RunCommandOptions>();
-  CLI::App* cmd = dem.add_subcommand("run", "run a DEM case file (JSON, see docs/dem.md)");
+  CLI::App* cmd = dem.add_subcommand("run", "run a DEM case file (JSON, see docs/dem.md); a case with a gas section runs CFD-DEM (docs/cfd.md)");
   cmd->add_option("case", o->case_file, "case file")->required()->check(CLI::ExistingFile);
   cmd->add_option("--summary", o->summary, "also write the summary JSON here");
   cmd->add_option("--out", o->out, "output folder (default: the case's output.directory, else out/dem/<case>)");

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include "cor/common/csv.hpp"
@@ -225,6 +226,41 @@ json run_cfd_case(const CfdCase& c, const CfdRunOptions& options) {
   write_file_atomic(options.out_dir / "summary.json", summary.dump(2) + "\n");
   if (summary["status"] != "ok") throw Error(summary["error"].get<std::string>());
   return summary;
+}
+
+bool is_cfd_case_file(const std::filesystem::path& case_file) {
+  try {
+    const json j = json::parse(read_text_file(case_file));
+    return j.is_object() && j.contains("gas");
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
+json run_cfd_case_file(const CaseFileRun& run) {
+  CfdCase c = load_cfd_case(run.case_file, run.restitution);
+  if (run.threads > 0) c.dem.setup.threads = run.threads, c.dem.setup_threads_auto = false;
+  CfdRunOptions options;
+  options.out_dir = run.out_dir.empty() ? std::filesystem::path("out/cfd") / c.name : run.out_dir;
+  options.progress = !run.quiet;
+  json s;
+  try {
+    s = run_cfd_case(c, options);
+  } catch (const std::exception&) {
+    // The failed run's summary is in the output folder; the copy says the same.
+    if (!run.summary.empty() && std::filesystem::exists(options.out_dir / "summary.json"))
+      write_file_atomic(run.summary, read_text_file(options.out_dir / "summary.json"));
+    throw;
+  }
+  if (!run.summary.empty()) write_file_atomic(run.summary, s.dump(2) + "\n");
+  if (run.quiet) return s;
+  std::printf("%s (%s): %zu particles, bed expansion %.3f, dp %.1f +- %.1f Pa (bed weight %.1f Pa/m^2), "
+              "KE per particle %.3g J translational, %.3g J rotational; %.0f s wall per simulated s\noutputs in %s\n",
+              c.name.c_str(), s["restitution"].get<std::string>().c_str(), s["particles"].get<size_t>(),
+              s["bed_expansion_ratio"].get<double>(), s["dp_mean_Pa"].get<double>(), s["dp_std_Pa"].get<double>(),
+              s["bed_weight_per_area_Pa"].get<double>(), s["ke_translational_J"].get<double>(),
+              s["ke_rotational_J"].get<double>(), s["wall_s_per_simulated_s"].get<double>(), options.out_dir.c_str());
+  return s;
 }
 
 }  // namespace cor::cfd

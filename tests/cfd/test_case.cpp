@@ -1,4 +1,4 @@
-// CFD-DEM case files and the run's outputs, on the reduced spouted bed of data_samples/cfd (a few gas
+// CFD-DEM case files and the run's outputs, on the reduced spouted bed of data_samples/dem (a few gas
 // steps only: the full sample takes minutes; docs/cfd.md has its results).
 #include <gtest/gtest.h>
 
@@ -22,7 +22,7 @@ using namespace cor::cfd;
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-const fs::path kSample = fs::path(COR_SOURCE_DIR) / "data_samples/cfd/spouted_small.json";
+const fs::path kSample = fs::path(COR_SOURCE_DIR) / "data_samples/dem/spouted_small.json";
 
 json sample_json() { return json::parse(cor::read_text_file(kSample)); }
 

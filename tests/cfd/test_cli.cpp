@@ -1,0 +1,95 @@
+// The contract end to end: `cor dem run data_samples/dem/spouted_small.json --summary S.json --out DIR`
+// runs the coupled CFD-DEM case (the case has a gas section) and writes the summary keys and the velocity
+// profiles; over a short window the spout already shows its sign pattern. The sample is copied with a
+// shorter coupled time (the full one takes ~1.5 min; docs/cfd.md has its results).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "cor/common/csv.hpp"
+#include "cor/common/files.hpp"
+#include "sanitized.hpp"
+#include "temp_path.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+const fs::path kSample = fs::path(COR_SOURCE_DIR) / "data_samples/dem/spouted_small.json";
+
+int run(const std::string& arguments, const fs::path& log) {
+  const std::string command = std::string(COR_EXE) + " " + arguments + " > " + log.string() + " 2>&1";
+  const int status = std::system(command.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+// The sample with its settled-bed file given by absolute path, so that the copy runs from a scratch folder.
+json sample_copy(double coupled_s, double average_from_s) {
+  json j = json::parse(cor::read_text_file(kSample));
+  auto& group = j["dem"]["particles"][0];
+  group["path"] = (kSample.parent_path() / group["path"].get<std::string>()).string();
+  j["dem"]["time"]["duration_s"] = 0.002;
+  j["coupling"]["duration_s"] = coupled_s;
+  j["coupling"]["average_from_s"] = average_from_s;
+  return j;
+}
+
+TEST(CfdCli, DemRunOnTheSpoutedSampleWritesTheContractAndShowsTheSpout) {
+  const fs::path dir = cor::test::fresh_dir("cfd_cli");
+#ifdef COR_TEST_SANITIZED
+  const double t = 0.004, from = 0.002;  // keys and files only: the spout needs ~0.1 s
+#else
+  const double t = 0.25, from = 0.1;
+#endif
+  cor::write_file_atomic(dir / "spouted_small.json", sample_copy(t, from).dump(2));
+  const fs::path summary = dir / "S.json", out = dir / "out";
+  ASSERT_EQ(run("dem run " + (dir / "spouted_small.json").string() + " --summary " + summary.string() + " --out " +
+                    out.string() + " --quiet",
+                dir / "log.txt"),
+            0)
+      << cor::read_text_file(dir / "log.txt");
+  const json s = json::parse(cor::read_text_file(summary));
+  EXPECT_EQ(s["status"], "ok");
+  for (const char* key : {"bed_expansion_ratio", "dp_mean_Pa", "dp_std_Pa", "bed_weight_per_area_Pa",
+                          "ke_translational_J", "ke_rotational_J"})
+    EXPECT_TRUE(s.contains(key) && s[key].is_number() && std::isfinite(s[key].get<double>())) << key;
+  EXPECT_EQ(s, json::parse(cor::read_text_file(out / "summary.json")));
+
+  const cor::CsvTable p = cor::read_csv(out / "profiles.csv");
+  const size_t ch = p.column("height_m"), cx = p.column("x_m"), cv = p.column("vy_mps");
+  ASSERT_EQ(p.size(), 16u);  // 2 heights x 8 bins, x ascending within a height
+#ifndef COR_TEST_SANITIZED
+  // A spout at 0.03 m above the floor (half the settled bed): up over the slot (the two central bins of 8,
+  // 22 mm of the 88 mm width), down in the annulus at both walls.
+  for (size_t r = 0; r < 8; ++r) {
+    ASSERT_DOUBLE_EQ(p.number(r, ch), 0.03);
+    const double v = p.number(r, cv);
+    if (r == 3 || r == 4) {
+      EXPECT_GT(v, 0.05) << "centre bin at x = " << p.number(r, cx);
+    }
+    if (r == 0 || r == 7) {
+      EXPECT_LT(v, 0.0) << "wall bin at x = " << p.number(r, cx);
+    }
+  }
+#endif
+  fs::remove_all(dir);
+}
+
+TEST(CfdCli, DemRunRefusesABadGasCaseWithTheField) {
+  const fs::path dir = cor::test::fresh_dir("cfd_cli_bad");
+  json j = sample_copy(0.01, 0.0);
+  j["gas"]["spout"]["width_m"] = 0.5;  // wider than the 0.088 m floor
+  cor::write_file_atomic(dir / "bad.json", j.dump(2));
+  EXPECT_EQ(run("dem run " + (dir / "bad.json").string() + " --out " + (dir / "out").string() + " --quiet",
+                dir / "log.txt"),
+            1);
+  EXPECT_NE(cor::read_text_file(dir / "log.txt").find("spout"), std::string::npos) << cor::read_text_file(dir / "log.txt");
+  fs::remove_all(dir);
+}
+
+}  // namespace
