@@ -128,7 +128,7 @@ void register_track(CLI::App& app) {
   cmd->add_option("--min-circularity", o.detect.min_circularity, "Least blob circularity 4 pi A / P^2")->capture_default_str();
   cmd->add_option("--min-fit-points", o.min_fit_points, "Least clean frames for a flight's fit")->capture_default_str();
   cmd->add_option("--gravity", o.gravity_mps2, "Local gravity, m/s^2")->capture_default_str();
-  cmd->add_option("--decode-threads", o.decode_threads, "Threads decoding frames ahead")->capture_default_str();
+  cmd->add_option("--threads", o.threads, "Threads tracking runs of frames in parallel (0: one per core)")->capture_default_str();
   cmd->add_option("--truth", args->truth, "A truth.json from cor synth: print the errors against it");
   cmd->add_flag("--no-window", args->no_window, "Search the whole frame every time");
   cmd->add_flag("--quiet", args->quiet, "No progress display");

@@ -40,7 +40,7 @@ void run_track_batch(const BatchArgs& args) {
   BatchOptions options;
   options.parallel = args.parallel;
   options.force = args.force;
-  options.track.decode_threads = 0;  // the experiments run in parallel instead
+  options.track.threads = 1;  // the experiments run in parallel instead
   if (args.mode == "thesis")
     options.track = TrackOptions::thesis_mode(options.track);
   else if (args.mode != "subtract")

@@ -133,7 +133,7 @@ int main(int argc, char** argv) {
     TrackOptions options;
     options.fps = 4000;
     options.mm_per_px = 0.09;
-    options.decode_threads = static_cast<int>(cores);
+    options.threads = static_cast<int>(cores);
     auto t0 = Clock::now();
     TrackResult r = track(*source, options);
     double pipeline = source->size() / seconds_since(t0);

@@ -4,7 +4,9 @@
 #include <unistd.h>
 
 #include <cstdint>
+#include <algorithm>
 #include <cstring>
+#include <limits>
 #include <vector>
 
 #include "cor/common/error.hpp"
@@ -44,11 +46,17 @@ bool grey_palette(const unsigned char* palette, int entries) {
     if (palette[4 * i] != i || palette[4 * i + 1] != i || palette[4 * i + 2] != i) return false;
   return true;
 }
-}  // namespace
 
-std::optional<cv::Mat> read_grey_bmp(const std::filesystem::path& path) {
-  File file(path);
-  if (!file.ok()) return std::nullopt;
+// Where the pixels of an uncompressed 8-bit grey BMP are, from its header.
+struct BmpLayout {
+  size_t pixel_offset = 0, stride = 0;
+  int width = 0, rows = 0;
+  bool bottom_up = true;  // a positive height stores the rows bottom-up
+  // File offset of image row r (top-down numbering).
+  size_t row_offset(int r) const { return pixel_offset + stride * static_cast<size_t>(bottom_up ? rows - 1 - r : r); }
+};
+
+std::optional<BmpLayout> grey_bmp_layout(const File& file) {
   unsigned char header[54 + 1024];
   const size_t got = file.read_at(header, sizeof header, 0);
   if (got < 54 || header[0] != 'B' || header[1] != 'M') return std::nullopt;
@@ -61,24 +69,61 @@ std::optional<cv::Mat> read_grey_bmp(const std::filesystem::path& path) {
   if (info_size < 40 || bits != 8 || compression != 0 || width <= 0 || height == 0 || colours > 256) return std::nullopt;
   const size_t palette_at = 14 + info_size;
   if (palette_at + 4 * colours > got || !grey_palette(header + palette_at, static_cast<int>(colours))) return std::nullopt;
+  BmpLayout layout;
+  layout.pixel_offset = pixel_offset;
+  layout.width = width;
+  layout.rows = height > 0 ? height : -height;
+  layout.bottom_up = height > 0;
+  layout.stride = (static_cast<size_t>(width) + 3) & ~size_t(3);
+  return layout;
+}
 
-  const int rows = height > 0 ? height : -height;
-  const size_t stride = (static_cast<size_t>(width) + 3) & ~size_t(3);
-  // Read the padded rows straight into the frame's buffer, then drop the padding and put the rows top
-  // down (a positive height stores them bottom-up) in place: no second buffer.
-  cv::Mat frame(rows, static_cast<int>(stride), CV_8U);
-  if (file.read_at(frame.data, stride * rows, pixel_offset) != stride * rows)
-    throw Error(path.string() + ": truncated BMP (" + std::to_string(rows) + " rows of " + std::to_string(width) +
-                " pixels expected)");
-  if (height > 0) {
-    std::vector<unsigned char> row(stride);
-    for (int r = 0; r < rows / 2; ++r) {
-      std::memcpy(row.data(), frame.ptr(r), stride);
-      std::memcpy(frame.ptr(r), frame.ptr(rows - 1 - r), stride);
-      std::memcpy(frame.ptr(rows - 1 - r), row.data(), stride);
-    }
+// Reads image rows [first, last) into the same rows of `frame` (continuous, the BMP's size). The file
+// holds them as one run (reversed when bottom-up): one read, then the rows put in order in place.
+void read_band(const File& file, const BmpLayout& b, int first, int last, cv::Mat& frame,
+               const std::filesystem::path& path) {
+  const size_t n = static_cast<size_t>(last - first), width = static_cast<size_t>(b.width);
+  const size_t run_start = b.row_offset(b.bottom_up ? last - 1 : first), run_bytes = n * b.stride;
+  std::vector<unsigned char> padded;
+  unsigned char* target = frame.ptr(first);
+  if (b.stride != width) {
+    padded.resize(run_bytes);
+    target = padded.data();
   }
-  if (stride != static_cast<size_t>(width)) frame = frame.colRange(0, width).clone();
+  if (file.read_at(target, run_bytes, static_cast<off_t>(run_start)) != run_bytes)
+    throw Error(path.string() + ": truncated BMP (" + std::to_string(b.rows) + " rows of " + std::to_string(b.width) +
+                " pixels expected)");
+  if (b.stride != width)
+    for (size_t k = 0; k < n; ++k) std::memcpy(frame.ptr(first + static_cast<int>(k)), padded.data() + k * b.stride, width);
+  if (b.bottom_up)
+    for (size_t k = 0; k < n / 2; ++k)
+      std::swap_ranges(frame.ptr(first + static_cast<int>(k)), frame.ptr(first + static_cast<int>(k)) + width,
+                       frame.ptr(last - 1 - static_cast<int>(k)));
+}
+}  // namespace
+
+std::optional<bool> read_grey_bmp_rows(const std::filesystem::path& path, std::span<const cv::Range> bands,
+                                       cv::Mat& frame) {
+  File file(path);
+  if (!file.ok()) return std::nullopt;
+  const auto layout = grey_bmp_layout(file);
+  if (!layout) return std::nullopt;
+  if (frame.rows != layout->rows || frame.cols != layout->width || frame.type() != CV_8U || !frame.isContinuous())
+    frame.create(layout->rows, layout->width, CV_8U);
+  bool whole = false;
+  for (const cv::Range& band : bands) {
+    const int first = std::clamp(band.start, 0, layout->rows), last = std::clamp(band.end, first, layout->rows);
+    if (last == first) continue;
+    whole = whole || (first == 0 && last == layout->rows);
+    read_band(file, *layout, first, last, frame, path);
+  }
+  return whole;
+}
+
+std::optional<cv::Mat> read_grey_bmp(const std::filesystem::path& path) {
+  cv::Mat frame;
+  const cv::Range all(0, std::numeric_limits<int>::max());
+  if (!read_grey_bmp_rows(path, std::span(&all, 1), frame).has_value()) return std::nullopt;
   return frame;
 }
 

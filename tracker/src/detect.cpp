@@ -167,6 +167,10 @@ Detector::Detector(cv::Mat background, DetectOptions options, double full_scale)
     throw UsageError("--plate-y " + std::to_string(*plate_y_) + " is outside the image (0.." +
                      std::to_string(background_.rows) + ")");
   background_level_ = otsu_level(background_);
+  // Eight rows spread over the view above the plate (where the light field is the reference's).
+  const int lit_rows = plate_y_ ? static_cast<int>(*plate_y_) : background_.rows;
+  const int count = std::min(8, lit_rows);
+  for (int k = 0; k < count; ++k) gain_rows_.push_back((2 * k + 1) * lit_rows / (2 * count));
 }
 
 cv::Mat Detector::region_as_float(const cv::Mat& frame, const cv::Rect& region) const {
@@ -178,10 +182,13 @@ cv::Mat Detector::region_as_float(const cv::Mat& frame, const cv::Rect& region) 
 
 namespace {
 template <typename Pixel>
-void gain_samples(const cv::Mat& frame, const cv::Mat& background, int rows, double scale, std::vector<float>& out) {
-  // A sparse grid is enough: the median of a few thousand ratios is the light gain to 0.1%.
-  const int step = std::max(4, static_cast<int>(std::sqrt(double(rows) * frame.cols / 1000.0)));
-  for (int y = step / 2; y < rows; y += step) {
+void gain_samples(const cv::Mat& frame, const cv::Mat& background, const std::vector<int>& rows, double scale,
+                  std::vector<float>& out) {
+  // 400 ratios give the light gain to 0.1% (the median of N ratios of noise sigma s scatters by
+  // 1.25 s / sqrt(N); s ~ 1.5% for 3 grey levels of noise on 200): a particle crossing a sampled row
+  // is an outlier that the median ignores.
+  const int step = std::max(1, static_cast<int>(frame.cols * rows.size() / 400));
+  for (int y : rows) {
     const Pixel* f = frame.ptr<Pixel>(y);
     const float* b = background.ptr<float>(y);
     for (int x = step / 2; x < frame.cols; x += step)
@@ -192,34 +199,73 @@ void gain_samples(const cv::Mat& frame, const cv::Mat& background, int rows, dou
 
 double Detector::light_gain(const cv::Mat& frame) const {
   if (!options_.compensate_flicker || options_.mode == DetectionMode::thesis) return 1.0;
-  const int rows = plate_y_ ? static_cast<int>(*plate_y_) : frame.rows;
   std::vector<float> ratios;
-  ratios.reserve(4000);
+  ratios.reserve(500);
   switch (frame.depth()) {
     case CV_32F:
-      gain_samples<float>(frame, background_, rows, 1.0, ratios);
+      gain_samples<float>(frame, background_, gain_rows_, 1.0, ratios);
       break;
     case CV_16U:
-      gain_samples<uint16_t>(frame, background_, rows, to_grey_units_, ratios);
+      gain_samples<uint16_t>(frame, background_, gain_rows_, to_grey_units_, ratios);
       break;
     default:
-      gain_samples<uchar>(frame, background_, rows, to_grey_units_, ratios);
+      gain_samples<uchar>(frame, background_, gain_rows_, to_grey_units_, ratios);
   }
   double gain = median_of(ratios);
   return gain > 0.2 && gain < 5 ? gain : 1.0;
 }
 
+cv::Rect Detector::search_region(const std::optional<cv::Rect>& window) const {
+  const cv::Rect frame(0, 0, background_.cols, background_.rows);
+  cv::Rect region = window ? *window & frame : frame;
+  if (plate_y_ && options_.mode != DetectionMode::thesis)
+    region.height = std::max(0, std::min(region.height, static_cast<int>(*plate_y_) - region.y));
+  return region;
+}
+
+std::vector<cv::Range> Detector::rows_needed(const std::optional<cv::Rect>& window) const {
+  const cv::Rect region = search_region(window);
+  // The thesis mode thresholds the whole frame (Otsu), so it needs every row.
+  if (!window || options_.mode == DetectionMode::thesis) return {cv::Range(0, background_.rows)};
+  std::vector<cv::Range> rows = {cv::Range(region.y, region.y + region.height)};
+  if (options_.compensate_flicker)
+    for (int y : gain_rows_) rows.emplace_back(y, y + 1);
+  return rows;
+}
+
+namespace {
+// |frame * scale - background| over `region`, in one pass (no float copy of the frame).
+template <typename Pixel>
+cv::Mat scaled_absdiff(const cv::Mat& frame, const cv::Mat& background, const cv::Rect& region, float scale) {
+  cv::Mat out(region.size(), CV_32F);
+  for (int y = 0; y < region.height; ++y) {
+    const Pixel* f = frame.ptr<Pixel>(region.y + y) + region.x;
+    const float* b = background.ptr<float>(region.y + y) + region.x;
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < region.width; ++x) o[x] = std::abs(static_cast<float>(f[x]) * scale - b[x]);
+  }
+  return out;
+}
+}  // namespace
+
 cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region) const {
   const double gain = light_gain(frame);
-  cv::Mat diff;
-  cv::absdiff(region_as_float(frame, region) * (1.0 / gain), background_(region), diff);
-  return diff;
+  switch (frame.depth()) {
+    case CV_32F:
+      return scaled_absdiff<float>(frame, background_, region, static_cast<float>(1.0 / gain));
+    case CV_16U:
+      return scaled_absdiff<uint16_t>(frame, background_, region, static_cast<float>(to_grey_units_ / gain));
+    case CV_8U:
+      return scaled_absdiff<uchar>(frame, background_, region, static_cast<float>(to_grey_units_ / gain));
+  }
+  throw Error("internal: frames must be 8- or 16-bit integer or float");
 }
 
 double Detector::threshold_for(const cv::Mat& diff) const {
   if (options_.threshold) return *options_.threshold;
+  // 500 samples put the noise sigma within ~5%: the threshold is five of them, or Otsu's level.
   std::vector<float> sample;
-  const int step = std::max(1, static_cast<int>(std::sqrt(diff.total() / 1500.0)));
+  const int step = std::max(1, static_cast<int>(std::sqrt(diff.total() / 500.0)));
   for (int y = 0; y < diff.rows; y += step)
     for (int x = 0; x < diff.cols; x += step) sample.push_back(diff.at<float>(y, x));
   // |difference of noise| is half-normal: its median is 0.674 sigma.
@@ -239,8 +285,8 @@ cv::Mat Detector::binary_thesis(const cv::Mat& raw, const cv::Rect& region) cons
 Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& window,
                            const std::optional<cv::Point2d>& predicted) const {
   const bool thesis = options_.mode == DetectionMode::thesis;
-  cv::Rect region = window ? *window & cv::Rect(0, 0, frame.cols, frame.rows) : cv::Rect(0, 0, frame.cols, frame.rows);
-  if (plate_y_ && !thesis) region.height = std::max(0, std::min(region.height, static_cast<int>(*plate_y_) - region.y));
+  if (frame.size() != background_.size()) throw Error("internal: frame and reference differ in size");
+  const cv::Rect region = search_region(window);
   Detection d;
   if (region.area() == 0) {
     d.flags = kNoParticle;

@@ -78,6 +78,17 @@ FolderSource::FolderSource(const fs::path& folder) : folder_(folder) {
   full_scale_ = first.depth() == CV_16U ? 65535.0 : 255.0;
 }
 
+bool FrameSource::read_rows(size_t i, std::span<const cv::Range>, cv::Mat& frame) const {
+  frame = read(i);
+  return true;
+}
+
+bool FolderSource::read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const {
+  if (auto whole = read_grey_bmp_rows(files_.at(i), bands, frame)) return *whole;
+  frame = read(i);
+  return true;
+}
+
 cv::Mat FolderSource::read(size_t i) const {
   if (auto bmp = read_grey_bmp(files_.at(i))) return *bmp;  // the common camera export, read directly
   cv::Mat decoded = cv::imread(files_.at(i).string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);

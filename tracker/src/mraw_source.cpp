@@ -342,15 +342,42 @@ MrawSource::MrawSource(const fs::path& header_file, MrawAccess access)
 MrawSource::~MrawSource() = default;
 
 cv::Mat MrawSource::read(size_t i) const {
+  cv::Mat out;
+  const cv::Range all(0, header_.height);
+  read_rows(i, std::span(&all, 1), out);
+  return out;
+}
+
+bool MrawSource::read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const {
   if (i >= size()) throw Error(describe(i) + ": no such frame (the recording has " + std::to_string(size()) + ")");
   const MrawHeader& h = header_;
-  const size_t bytes = h.frame_bytes(), offset = i * bytes;
-  cv::Mat out(h.height, h.width, h.storage_bits == 8 ? CV_8U : CV_16U);
+  const int type = h.storage_bits == 8 ? CV_8U : CV_16U;
+  if (frame.rows != h.height || frame.cols != h.width || frame.type() != type || !frame.isContinuous())
+    frame.create(h.height, h.width, type);
+  bool whole = false;
+  for (const cv::Range& band : bands) {
+    const int first = std::clamp(band.start, 0, h.height), last = std::clamp(band.end, first, h.height);
+    if (last == first) continue;
+    whole = whole || (first == 0 && last == h.height);
+    const size_t width = static_cast<size_t>(h.width);
+    read_pixels(i, first * width, (last - first) * width, frame);
+  }
+  return whole;
+}
+
+void MrawSource::read_pixels(size_t i, size_t first_pixel, size_t count, cv::Mat& frame) const {
+  const MrawHeader& h = header_;
+  const size_t bits = static_cast<size_t>(h.storage_bits), frame_pixels = frame.total();
+  if (bits == 12) {  // whole 12-bit pairs (3 bytes) only: widen to even pixel bounds
+    count += first_pixel % 2, first_pixel -= first_pixel % 2;
+    count = std::min(count + count % 2, frame_pixels - first_pixel);
+  }
+  const size_t bytes = count * bits / 8, offset = i * h.frame_bytes() + first_pixel * bits / 8;
   if (const unsigned char* map = file_->mapping()) {
-    unpack(h, map + offset, bytes, out, 0);
+    unpack(h, map + offset, bytes, frame, first_pixel);
     file_->release(offset, bytes);
-  } else if (h.storage_bits == 8 && !h.effective_high) {
-    file_->read(out.data, bytes, offset, describe(i));
+  } else if (bits == 8 && !h.effective_high) {
+    file_->read(frame.data + first_pixel, bytes, offset, describe(i));
   } else {
     // Through a small buffer: 48 KiB is whole 12-bit pairs (3 bytes) and 16-bit pixels (2 bytes), and
     // stays in the cache between reading and unpacking.
@@ -359,10 +386,9 @@ cv::Mat MrawSource::read(size_t i) const {
     for (size_t done = 0; done < bytes; done += buffer.size()) {
       const size_t n = std::min(buffer.size(), bytes - done);
       file_->read(buffer.data(), n, offset + done, describe(i));
-      unpack(h, buffer.data(), n, out, done * 8 / static_cast<size_t>(h.storage_bits));
+      unpack(h, buffer.data(), n, frame, first_pixel + done * 8 / bits);
     }
   }
-  return out;
 }
 
 std::string MrawSource::describe(size_t i) const {

@@ -3,10 +3,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <exception>
+#include <atomic>
 #include <condition_variable>
 #include <mutex>
 #include <Eigen/Dense>
 #include <opencv2/imgcodecs.hpp>
+#include <span>
 #include <thread>
 
 #include "cor/common/error.hpp"
@@ -343,6 +346,147 @@ Bounce to_si(const BounceMeasurement& m, double mm_per_px) {
 }
 
 
+// Frames for one worker: the rows a search needs, or the whole frame, decoded into one buffer that is
+// reused from frame to frame. A stream (video) comes through a prefetcher that decodes it in order.
+class FrameReader {
+ public:
+  FrameReader(const FrameSource& source, cv::Size size, FramePrefetcher* stream)
+      : source_(source), size_(size), stream_(stream) {}
+
+  const cv::Mat& rows(size_t i, std::span<const cv::Range> bands) {
+    if (stream_) return whole(i);
+    whole_ = source_.read_rows(i, bands, frame_);
+    index_ = i;
+    return checked(i);
+  }
+  const cv::Mat& whole(size_t i) {
+    if (index_ == i && whole_) return checked(i);
+    if (stream_) {
+      auto item = stream_->take(i);
+      if (!item.error.empty()) throw Error(item.error);
+      frame_ = std::move(item.image);
+    } else {
+      const cv::Range all(0, size_.height);
+      source_.read_rows(i, std::span(&all, 1), frame_);
+    }
+    index_ = i, whole_ = true;
+    return checked(i);
+  }
+
+ private:
+  const cv::Mat& checked(size_t i) const {
+    if (frame_.size() != size_)
+      throw Error(source_.describe(i) + ": frame size " + std::to_string(frame_.cols) + "x" +
+                  std::to_string(frame_.rows) + " differs from the reference's " + std::to_string(size_.width) +
+                  "x" + std::to_string(size_.height));
+    return frame_;
+  }
+
+  const FrameSource& source_;
+  cv::Size size_;
+  FramePrefetcher* stream_;
+  cv::Mat frame_;
+  size_t index_ = static_cast<size_t>(-1);
+  bool whole_ = false;
+};
+
+struct TrackedFrames {
+  std::vector<Detection> detections;
+  std::vector<std::string> errors;  // per frame: why it could not be read, or empty
+  size_t full_frame_searches = 0;
+};
+
+// Frames [begin, end) in order: a search around the position predicted from the last two detections,
+// the whole frame when there is no prediction or the window was not enough.
+size_t track_run(const Detector& detector, FrameReader& reader, const FrameSource& source, const TrackOptions& options,
+                 double fps, size_t begin, size_t end, TrackedFrames& out, std::atomic<size_t>& done) {
+  WindowPredictor predictor;
+  size_t full_searches = 0;
+  for (size_t i = begin; i < end; ++i) {
+    Detection d;
+    const long number = source.frame_number(i);
+    try {
+      auto prediction = options.search_window ? predictor.predict(number / fps, fps) : std::nullopt;
+      if (prediction) d = detector.detect(reader.rows(i, detector.rows_needed(prediction->first)), prediction->first,
+                                          prediction->second);
+      if (!prediction || !d.found || d.cut_by_window) {
+        d = detector.detect(reader.whole(i), std::nullopt,
+                            prediction ? std::optional(prediction->second) : std::nullopt);
+        ++full_searches;
+      }
+    } catch (const Error& e) {
+      d = Detection{};
+      d.flags = kUnreadable;
+      out.errors[i] = e.what();
+    }
+    d.frame = number;
+    d.t_s = number / fps;
+    predictor.observe(d);
+    out.detections[i] = d;
+    done.fetch_add(1, std::memory_order_relaxed);
+  }
+  return full_searches;
+}
+
+// All frames, in runs of kRunFrames tracked independently (each starts with a whole-frame search) by
+// one worker per thread. The runs do not depend on the thread count, so neither do the results.
+TrackedFrames track_frames(const FrameSource& source, const Detector& detector, const TrackOptions& options,
+                           double fps) {
+  constexpr size_t kRunFrames = 256;
+  const size_t n = source.size();
+  TrackedFrames out;
+  out.detections.resize(n);
+  out.errors.resize(n);
+  const cv::Size size = detector.background().size();
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = source.random_access() ? std::min<int>(options.threads > 0 ? options.threads : cores,
+                                                             static_cast<int>((n + kRunFrames - 1) / kRunFrames))
+                                             : 1;
+  std::atomic<size_t> next_run{0}, done{0}, full_searches{0};
+  std::unique_ptr<FramePrefetcher> stream;
+  if (!source.random_access()) stream = std::make_unique<FramePrefetcher>(source, 8, 1);
+  std::mutex mutex;
+  std::condition_variable finished;
+  int running = threads;
+  std::exception_ptr failure;
+  auto work = [&] {
+    try {
+      FrameReader reader(source, size, stream.get());
+      for (size_t run = next_run++; run * kRunFrames < n; run = next_run++)
+        full_searches += track_run(detector, reader, source, options, fps, run * kRunFrames,
+                                   std::min(n, (run + 1) * kRunFrames), out, done);
+    } catch (...) {
+      std::lock_guard lock(mutex);
+      if (!failure) failure = std::current_exception();
+      next_run = n;  // the others stop after their current run
+    }
+    std::lock_guard lock(mutex);
+    --running;
+    finished.notify_all();
+  };
+  // A thread reports progress while the workers track.
+  std::thread reporter;
+  if (options.progress)
+    reporter = std::thread([&] {
+      std::unique_lock lock(mutex);
+      while (!finished.wait_for(lock, std::chrono::milliseconds(100), [&] { return running == 0; })) {
+        lock.unlock();
+        options.progress(done.load(), n);
+        lock.lock();
+      }
+    });
+  // The workers run as OpenCV's parallel loop, so that OpenCV's own parallel loops inside them (its
+  // connected components on a search window) run serially instead of handing each tiny image to a pool.
+  cv::parallel_for_(cv::Range(0, threads), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) work();
+  }, threads);
+  if (reporter.joinable()) reporter.join();
+  if (failure) std::rethrow_exception(failure);
+  if (options.progress) options.progress(n, n);
+  out.full_frame_searches = full_searches;
+  return out;
+}
+
 void add_scale_warnings(TrackResult& r) {
   const auto& s = r.scale;
   auto compare = [&](const std::optional<double>& a, const char* an, const std::optional<double>& b, const char* bn) {
@@ -403,38 +547,15 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
   Detector detector(build_background(source, options, r.warnings), options.detect, source.full_scale());
   r.plate_y_px = detector.plate_y();
   if (!r.plate_y_px) r.warnings.push_back("no plate edge found in the reference frame: nothing masked");
-  const cv::Size frame_size = detector.background().size();
 
-  FramePrefetcher prefetch(source, 8, options.decode_threads);
-  WindowPredictor predictor;
+  TrackedFrames tracked = track_frames(source, detector, options, r.fps);
+  r.full_frame_searches = tracked.full_frame_searches;
+  r.frames_read = tracked.detections.size();
+  r.detections = std::move(tracked.detections);
   size_t unreadable = 0, second = 0;
-  for (size_t i = 0; i < source.size(); ++i) {
-    auto item = prefetch.take(i);
-    Detection d;
-    const long number = source.frame_number(i);
-    if (item.error.empty() && item.image.size() != frame_size)
-      item.error = source.describe(i) + ": frame size " + std::to_string(item.image.cols) + "x" +
-                   std::to_string(item.image.rows) + " differs from the reference's " +
-                   std::to_string(frame_size.width) + "x" + std::to_string(frame_size.height);
-    if (!item.error.empty()) {
-      d.flags = kUnreadable;
-      if (++unreadable <= 10) r.warnings.push_back("skipped: " + item.error);
-    } else {
-      const cv::Mat& frame = item.image;
-      auto prediction = options.search_window ? predictor.predict(number / r.fps, r.fps) : std::nullopt;
-      if (prediction) d = detector.detect(frame, prediction->first, prediction->second);
-      if (!prediction || !d.found || d.cut_by_window) {
-        d = detector.detect(frame, std::nullopt, prediction ? std::optional(prediction->second) : std::nullopt);
-        ++r.full_frame_searches;
-      }
-      second += (d.flags & kSecondParticle) != 0;
-    }
-    d.frame = number;
-    d.t_s = number / r.fps;
-    predictor.observe(d);
-    r.detections.push_back(d);
-    ++r.frames_read;
-    if (options.progress) options.progress(i + 1, source.size());
+  for (size_t i = 0; i < r.detections.size(); ++i) {
+    second += (r.detections[i].flags & kSecondParticle) != 0;
+    if (!tracked.errors[i].empty() && ++unreadable <= 10) r.warnings.push_back("skipped: " + tracked.errors[i]);
   }
   if (unreadable > 10) r.warnings.push_back(std::to_string(unreadable) + " frames skipped in all");
   if (second) r.warnings.push_back(std::to_string(second) + " frames show a second particle-sized blob; the one "

@@ -1,6 +1,7 @@
 #pragma once
 // Frame sources beyond image folders: Photron .cih/.cihx + .mraw recordings, video files (OpenCV
-// VideoCapture) and multi-page TIFF stacks. All are random access and thread-safe for read().
+// VideoCapture) and multi-page TIFF stacks. All are thread-safe for read(); Photron files are read in any
+// order, videos and TIFF stacks are best read forward (random_access() is false).
 #include <filesystem>
 #include <memory>
 #include <mutex>
@@ -56,6 +57,7 @@ class MrawSource : public FrameSource {
     return header_.start_frame + static_cast<long>(i) * header_.frame_step;
   }
   cv::Mat read(size_t i) const override;
+  bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const override;
   double full_scale() const override { return header_.full_scale(); }
   std::optional<double> fps() const override { return header_.record_rate_fps; }
   std::string describe(size_t i) const override;
@@ -64,6 +66,9 @@ class MrawSource : public FrameSource {
   const MrawHeader& header() const { return header_; }
 
  private:
+  // Decodes pixels [first_pixel, first_pixel + count) of frame i (in raster order) into `frame`.
+  void read_pixels(size_t i, size_t first_pixel, size_t count, cv::Mat& frame) const;
+
   MrawHeader header_;
   MrawAccess access_;
   std::unique_ptr<MrawFile> file_;
@@ -79,6 +84,7 @@ class VideoSource : public FrameSource {
   size_t size() const override { return frames_; }
   long frame_number(size_t i) const override { return static_cast<long>(i); }
   cv::Mat read(size_t i) const override;
+  bool random_access() const override { return false; }
   double full_scale() const override { return 255.0; }
   std::optional<double> fps() const override { return fps_; }
   std::string describe(size_t i) const override;
@@ -103,6 +109,7 @@ class TiffStackSource : public FrameSource {
   size_t size() const override { return pages_; }
   long frame_number(size_t i) const override { return static_cast<long>(i); }
   cv::Mat read(size_t i) const override;
+  bool random_access() const override { return false; }  // its chunk cache holds one run of pages
   double full_scale() const override { return full_scale_; }
   std::string describe(size_t i) const override;
   std::string description() const override { return "TIFF stack " + file_.string(); }

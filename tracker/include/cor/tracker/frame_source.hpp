@@ -5,6 +5,7 @@
 #include <memory>
 #include <optional>
 #include <opencv2/core.hpp>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -19,6 +20,14 @@ class FrameSource {
   virtual long frame_number(size_t i) const = 0;
   // Single-channel CV_8U or CV_16U; throws cor::Error naming the file when it cannot be decoded.
   virtual cv::Mat read(size_t i) const = 0;
+  // Decodes at least the row ranges `bands` of frame i into `frame`, a buffer the caller keeps from frame
+  // to frame (reallocated when its size or type is not the frame's); other rows keep what they held.
+  // Returns whether the whole frame was decoded. Tracking reads a search window's rows this way, a
+  // tenth of the frame, without copying or faulting in the rest. The default decodes the whole frame.
+  virtual bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const;
+  // Whether frames are read at the same cost in any order (false for streams such as video, which
+  // decode forward: the tracker then reads them in order).
+  virtual bool random_access() const { return true; }
   // Full-scale value of the pixels (255, 4095, 65535): thresholds are in 8-bit grey levels after scaling.
   virtual double full_scale() const = 0;
   virtual std::optional<double> fps() const { return std::nullopt; }
@@ -36,6 +45,7 @@ class FolderSource : public FrameSource {
   size_t size() const override { return files_.size(); }
   long frame_number(size_t i) const override { return numbers_[i]; }
   cv::Mat read(size_t i) const override;
+  bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const override;
   double full_scale() const override { return full_scale_; }
   std::string describe(size_t i) const override { return files_[i].string(); }
   std::string description() const override { return "folder " + folder_.string(); }

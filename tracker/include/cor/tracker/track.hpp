@@ -33,8 +33,8 @@ struct TrackOptions {
   double gravity_mps2 = 9.81;
   int min_fit_points = 5;
   bool search_window = true;  // after a detection, look only around the predicted position
-  int decode_threads = 1;     // frames decoded ahead, in parallel with the detection
-  std::function<void(size_t done, size_t total)> progress;
+  int threads = 0;            // workers tracking runs of frames in parallel; 0: one per core
+  std::function<void(size_t done, size_t total)> progress;  // called from the calling thread
 
   // The thesis's procedure: binarize, subtract, finite differences.
   static TrackOptions thesis_mode(TrackOptions base);
