@@ -6,10 +6,17 @@ add_library(cor_common
   src/csv.cpp
   src/files.cpp
   src/hdf5.cpp
+  src/image_io.cpp
   src/plot.cpp
   src/progress.cpp
   src/strings.cpp)
 target_include_directories(cor_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${HDF5_C_INCLUDE_DIRS})
-target_link_libraries(cor_common PUBLIC opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json
-                      ${HDF5_C_LIBRARIES})
+target_link_libraries(cor_common PUBLIC opencv_core opencv_imgproc nlohmann_json::nlohmann_json
+                      ${HDF5_C_LIBRARIES} PRIVATE ${CMAKE_DL_LIBS})
+# OpenCV's imgcodecs and videoio in a plugin loaded on first use (see include/cor/common/image_io.hpp).
+add_library(cor_image_io MODULE src/image_io_plugin.cpp)
+target_include_directories(cor_image_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(cor_image_io PRIVATE opencv_core opencv_imgcodecs opencv_videoio)
+add_dependencies(cor_common cor_image_io)
+target_compile_definitions(cor_common PRIVATE COR_IMAGE_IO_PLUGIN_PATH="$<TARGET_FILE:cor_image_io>")
 target_compile_definitions(cor_common PUBLIC COR_VERSION="${PROJECT_VERSION}" ${HDF5_C_DEFINITIONS})

@@ -1,4 +1,4 @@
 add_executable(bench_track_accuracy track_accuracy.cpp)
 target_link_libraries(bench_track_accuracy PRIVATE tracker)
 add_executable(bench_track_speed track_speed.cpp)
-target_link_libraries(bench_track_speed PRIVATE tracker)
+target_link_libraries(bench_track_speed PRIVATE tracker opencv_imgcodecs)

@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
+#include "cor/common/image_io.hpp"
 #include "cor/common/strings.hpp"
 
 namespace cor {
@@ -194,7 +194,7 @@ void Plot::save_png(const std::filesystem::path& path, int width, int height) co
   }
 
   write_atomic_with(path, [&](const std::filesystem::path& tmp) {
-    if (!cv::imwrite(tmp.string(), img)) throw Error("PNG encoder failed");
+    if (!image_io::write(tmp, img)) throw Error("PNG encoder failed");
   });
 }
 

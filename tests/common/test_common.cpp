@@ -2,10 +2,12 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
 
 #include "cor/common/csv.hpp"
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
+#include "cor/common/image_io.hpp"
 #include "cor/common/strings.hpp"
 #include "temp_path.hpp"
 
@@ -57,5 +59,20 @@ TEST(Files, AtomicWriteLeavesNoTemporaryOnFailure) {
   size_t files = 0;
   for (auto& e : fs::directory_iterator(dir)) files += e.is_regular_file();
   EXPECT_EQ(files, 1u);
+  fs::remove_all(dir);
+}
+
+// The plugin that holds OpenCV's encoders: a 16-bit PNG written and read back through it is the same
+// image, pixel for pixel (PNG is lossless); a file that is no image reads as empty.
+TEST(ImageIo, PluginRoundTripsSixteenBitPng) {
+  fs::path dir = cor::test::fresh_dir("image_io");
+  cv::Mat image(7, 5, CV_16U);
+  cv::randu(image, 0, 65535);
+  ASSERT_TRUE(cor::image_io::write(dir / "a.png", image));
+  cv::Mat back = cor::image_io::read(dir / "a.png", cv::IMREAD_ANYDEPTH);
+  ASSERT_EQ(back.type(), CV_16U);
+  EXPECT_EQ(cv::norm(image, back, cv::NORM_INF), 0.0);
+  cor::write_file_atomic(dir / "not.png", "text");
+  EXPECT_TRUE(cor::image_io::read(dir / "not.png", cv::IMREAD_ANYDEPTH).empty());
   fs::remove_all(dir);
 }

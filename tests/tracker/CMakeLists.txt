@@ -1,9 +1,10 @@
 cor_add_test(test_tracker_units SOURCES test_frame_source.cpp test_detect.cpp test_ballistic.cpp test_synth.cpp
-             LIBS tracker)
+             LIBS tracker opencv_imgcodecs)
 cor_add_test(test_tracker_truth SOURCES test_ground_truth.cpp LIBS tracker)
-cor_add_test(test_tracker_cli SOURCES test_cli.cpp LIBS tracker)
+cor_add_test(test_tracker_cli SOURCES test_cli.cpp LIBS tracker opencv_imgcodecs)
+# The tests write images and videos with OpenCV directly (the library reads them through its plugin).
 # Camera files and video (Photron MRAW, VideoCapture, multi-page TIFF), when present.
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_sources.cpp)
-  cor_add_test(test_tracker_sources SOURCES test_sources.cpp LIBS tracker)
+  cor_add_test(test_tracker_sources SOURCES test_sources.cpp LIBS tracker opencv_imgcodecs opencv_videoio)
 endif()
 cor_add_test(test_tracker_batch SOURCES test_batch.cpp LIBS tracker)

@@ -3,10 +3,11 @@
 
 #include <algorithm>
 #include <map>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // flags only
 #include <opencv2/imgproc.hpp>
 
 #include "cor/common/error.hpp"
+#include "cor/common/image_io.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/tracker/camera_sources.hpp"
 
@@ -91,7 +92,7 @@ bool FolderSource::read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat
 
 cv::Mat FolderSource::read(size_t i) const {
   if (auto bmp = read_grey_bmp(files_.at(i))) return *bmp;  // the common camera export, read directly
-  cv::Mat decoded = cv::imread(files_.at(i).string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+  cv::Mat decoded = image_io::read(files_.at(i), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
   return to_single_channel(decoded, files_[i].string());
 }
 

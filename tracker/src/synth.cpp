@@ -3,12 +3,13 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // flags only
 #include <mutex>
 #include <thread>
 
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
+#include "cor/common/image_io.hpp"
 #include "cor/common/strings.hpp"
 
 namespace cor::tracker {
@@ -361,7 +362,7 @@ SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& cam,
       std::snprintf(name, sizeof name, "frame_%05d", k);
       try {
         write_atomic_with(folder / (std::string(name) + ext), [&](const std::filesystem::path& tmp) {
-          if (!cv::imwrite(tmp.string(), frame)) throw Error("image encoder failed");
+          if (!image_io::write(tmp, frame)) throw Error("image encoder failed");
         });
       } catch (const std::exception& e) {
         std::lock_guard lock(report_mutex);

@@ -1,8 +1,9 @@
 // Multi-page TIFF stacks: each page a frame, decoded by OpenCV's imreadmulti in chunks of pages.
 #include <algorithm>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // flags only
 
 #include "cor/common/error.hpp"
+#include "cor/common/image_io.hpp"
 #include "cor/tracker/camera_sources.hpp"
 
 namespace cor::tracker {
@@ -15,7 +16,7 @@ constexpr size_t kMaxChunk = 64;
 
 size_t page_count(const fs::path& file) {
   try {
-    return cv::imcount(file.string(), kFlags);
+    return image_io::count_pages(file, kFlags);
   } catch (const cv::Exception& e) {
     throw Error(file.string() + ": cannot read as a TIFF: " + e.what());
   }
@@ -37,7 +38,7 @@ std::vector<cv::Mat> TiffStackSource::decode_pages(size_t first, size_t count) c
   std::vector<cv::Mat> pages;
   bool ok = false;
   try {
-    ok = cv::imreadmulti(file_.string(), pages, static_cast<int>(first), static_cast<int>(count), kFlags);
+    ok = image_io::read_pages(file_, pages, static_cast<int>(first), static_cast<int>(count), kFlags);
   } catch (const cv::Exception& e) {
     throw Error(describe(first) + ": cannot decode: " + e.what());
   }

@@ -8,11 +8,12 @@
 #include <condition_variable>
 #include <mutex>
 #include <Eigen/Dense>
-#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgcodecs.hpp>  // flags only
 #include <span>
 #include <thread>
 
 #include "cor/common/error.hpp"
+#include "cor/common/image_io.hpp"
 #include "cor/common/strings.hpp"
 
 namespace cor::tracker {
@@ -199,7 +200,7 @@ cv::Mat build_background(const FrameSource& source, const TrackOptions& options,
     case BackgroundKind::row_median:
       return row_median_reference(to_float_grey(source.read(0), source.full_scale()));
     case BackgroundKind::file: {
-      cv::Mat image = cv::imread(options.background_file.string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
+      cv::Mat image = image_io::read(options.background_file, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
       image = to_single_channel(image, options.background_file.string());
       return to_float_grey(image, image.depth() == CV_16U ? 65535.0 : 255.0);
     }

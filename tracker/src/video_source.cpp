@@ -3,10 +3,10 @@
 // for neighbouring frames slightly out of order) and verified seeks for jumps.
 #include <cmath>
 #include <deque>
-#include <opencv2/videoio.hpp>
-#include <opencv2/videoio/registry.hpp>
+#include <opencv2/videoio.hpp>  // property ids only
 
 #include "cor/common/error.hpp"
+#include "cor/common/image_io.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/tracker/camera_sources.hpp"
 
@@ -19,21 +19,21 @@ constexpr size_t kCacheFrames = 16;
 // FFmpeg alone when it is there: it reads every common container, and asking all backends (CAP_ANY)
 // would let GStreamer and the image-sequence reader print errors on a file that is not a video, or
 // take "frame_%03d.png"-like names as patterns.
-cv::VideoCapture open_capture(const fs::path& file) {
-  const int api = cv::videoio_registry::hasBackend(cv::CAP_FFMPEG) ? cv::CAP_FFMPEG : cv::CAP_ANY;
-  cv::VideoCapture capture;
+std::unique_ptr<image_io::Video> open_capture(const fs::path& file) {
+  image_io::OpenedVideo opened;
   try {
-    if (capture.open(file.string(), api) && capture.isOpened()) return capture;
+    opened = image_io::open_video(file);
   } catch (const cv::Exception& e) {
     throw Error(file.string() + ": cannot open as a video: " + e.what());
   }
+  if (opened.video) return std::move(opened.video);
   throw Error(file.string() + ": cannot open as a video (" +
-              (api == cv::CAP_FFMPEG ? std::string("FFmpeg") : std::string("no OpenCV video backend")) +
+              (opened.backend_tried == "FFmpeg" ? std::string("FFmpeg") : std::string("no OpenCV video backend")) +
               " does not read it)");
 }
 
 // Counts frames by decoding when the container does not say how many it holds.
-size_t count_frames(cv::VideoCapture& capture) {
+size_t count_frames(image_io::Video& capture) {
   size_t n = 0;
   while (capture.grab()) ++n;
   return n;
@@ -42,7 +42,7 @@ size_t count_frames(cv::VideoCapture& capture) {
 
 struct VideoSource::Decoder {
   fs::path file;
-  cv::VideoCapture capture;
+  std::unique_ptr<image_io::Video> capture;
   size_t next = 0;  // the index the capture decodes next
   std::deque<std::pair<size_t, cv::Mat>> recent;
 
@@ -61,14 +61,14 @@ struct VideoSource::Decoder {
   // are cached: a worker will ask for them), else by a seek that must land exactly, else from the start.
   void position(size_t i) {
     if (i >= next && i - next <= kCacheFrames) return;
-    const bool seeked = capture.set(cv::CAP_PROP_POS_FRAMES, static_cast<double>(i)) &&
-                        std::llround(capture.get(cv::CAP_PROP_POS_FRAMES)) == static_cast<long long>(i);
+    const bool seeked = capture->set(cv::CAP_PROP_POS_FRAMES, static_cast<double>(i)) &&
+                        std::llround(capture->get(cv::CAP_PROP_POS_FRAMES)) == static_cast<long long>(i);
     if (seeked) {
       next = i;
       return;
     }
     reopen();
-    while (next + kCacheFrames < i && capture.grab()) ++next;
+    while (next + kCacheFrames < i && capture->grab()) ++next;
   }
 
   void remember(size_t index, cv::Mat frame) {
@@ -81,7 +81,7 @@ struct VideoSource::Decoder {
     position(i);
     while (next <= i) {
       cv::Mat decoded;
-      if (!capture.read(decoded)) throw Error(what + ": cannot be decoded (the video ends early or is damaged)");
+      if (!capture->read(decoded)) throw Error(what + ": cannot be decoded (the video ends early or is damaged)");
       remember(next++, to_single_channel(decoded, what));
     }
     return recent.back().second.clone();
@@ -91,8 +91,8 @@ struct VideoSource::Decoder {
 VideoSource::VideoSource(const fs::path& file) : file_(file), decoder_(std::make_unique<Decoder>()) {
   decoder_->file = file;
   decoder_->reopen();
-  cv::VideoCapture& capture = decoder_->capture;
-  backend_ = capture.getBackendName();
+  image_io::Video& capture = *decoder_->capture;
+  backend_ = capture.backend();
   const double rate = capture.get(cv::CAP_PROP_FPS);
   if (rate > 0 && std::isfinite(rate)) fps_ = rate;
   const double count = capture.get(cv::CAP_PROP_FRAME_COUNT);

@@ -1,0 +1,53 @@
+#pragma once
+// Image files and videos through OpenCV's imgcodecs and videoio, which live in a plugin
+// (libcor_image_io.so) loaded on first use. Linked into the program, those two modules bring in some 220
+// shared libraries (GDAL, FFmpeg, GStreamer...) whose loading costs every start of `cor` 120-200 ms of
+// CPU, also for the commands and the formats (MRAW, BMP) that never decode an image through them.
+// The flags are OpenCV's (cv::IMREAD_*, cv::IMWRITE_*, cv::CAP_PROP_*; their headers only define them).
+#include <filesystem>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+namespace cor::image_io {
+
+// cv::imread: an empty image when the file cannot be decoded.
+cv::Mat read(const std::filesystem::path& file, int flags);
+// cv::imcount and cv::imreadmulti (the pages of a multi-page TIFF).
+size_t count_pages(const std::filesystem::path& file, int flags);
+bool read_pages(const std::filesystem::path& file, std::vector<cv::Mat>& pages, int start, int count, int flags);
+// cv::imwrite: false when the encoder fails.
+bool write(const std::filesystem::path& file, const cv::Mat& image, const std::vector<int>& params = {});
+
+// A video being decoded (cv::VideoCapture's calls).
+class Video {
+ public:
+  virtual ~Video() = default;
+  virtual bool grab() = 0;
+  virtual bool read(cv::Mat& frame) = 0;
+  virtual bool set(int property, double value) = 0;
+  virtual double get(int property) const = 0;
+  virtual std::string backend() const = 0;
+};
+
+struct OpenedVideo {
+  std::unique_ptr<Video> video;  // null when the backend does not read the file
+  std::string backend_tried;     // "FFmpeg" when OpenCV has it (it reads every common container), else "any"
+};
+// Throws cor::Error when the plugin cannot be loaded; OpenCV's exceptions pass through.
+OpenedVideo open_video(const std::filesystem::path& file);
+
+// What the plugin exports (its one C symbol returns it); not for callers.
+class Plugin {
+ public:
+  virtual ~Plugin() = default;
+  virtual cv::Mat read(const std::string& file, int flags) const = 0;
+  virtual size_t count_pages(const std::string& file, int flags) const = 0;
+  virtual bool read_pages(const std::string& file, std::vector<cv::Mat>& pages, int start, int count,
+                          int flags) const = 0;
+  virtual bool write(const std::string& file, const cv::Mat& image, const std::vector<int>& params) const = 0;
+  virtual OpenedVideo open_video(const std::string& file) const = 0;
+};
+
+}  // namespace cor::image_io
