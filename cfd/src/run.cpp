@@ -50,10 +50,11 @@ class Recorder {
       : cpl_(cpl), c_(c), h0_(cpl.sample().bed_height_m), weight_(cpl.bed_weight_per_area_Pa()),
         series_({"time_s", "particles", "bed_height_m", "top_height_m", "expansion_ratio", "pressure_drop_Pa",
                  "dp_over_weight", "ke_translational_J", "ke_rotational_J", "mean_vz_mps", "dem_steps_per_gas_step",
-                 "pressure_iterations", "lost_particles"}),
+                 "pressure_iterations", "continuity_residual", "lost_particles"}),
         profile_(c.profiles, c.grid.lo.x, c.grid.hi.x, 0.5 * (c.grid.lo.y + c.grid.hi.y), c.grid.lo.z) {}
 
-  void record(long gas_step, long lost) {
+  // `continuity`: the gas step's worst cell mass imbalance over the inflow (0 before the first step).
+  void record(long gas_step, long lost, double continuity = 0) {
     const bool in_window = cpl_.time() >= c_.average_from_s;
     if (gas_step % c_.series_every != 0 && !in_window) return;
     const BedSample s = cpl_.sample();
@@ -66,7 +67,7 @@ class Recorder {
                      format_double(s.pressure_drop_Pa), format_double(s.pressure_drop_Pa / weight_),
                      format_double(s.ke_translational_J), format_double(s.ke_rotational_J),
                      format_double(s.mean_vz_mps), std::to_string(cpl_.dem_steps_for_next_gas_step()),
-                     std::to_string(s.pressure_iterations), std::to_string(lost)});
+                     std::to_string(s.pressure_iterations), format_double(continuity), std::to_string(lost)});
   }
 
   void save(const std::filesystem::path& dir) const {
@@ -174,6 +175,7 @@ json describe(const CfdCase& c, const dem::Simulation& sim, const GasSolver& gas
   return {{"case", c.name},
           {"restitution", sim.restitution().description()},
           {"drag", c.drag},
+          {"pressure_tolerance", c.solver.pressure_tolerance},
           {"particles", sim.size()},
           {"cells", {c.grid.cells[0], c.grid.cells[1], c.grid.cells[2]}},
           {"dem_dt_s", sim.dt()},
@@ -192,7 +194,7 @@ json run_cfd_case(const CfdCase& c, const CfdRunOptions& options) {
   const double settle_wall = seconds_since(start);
   save_settled(sim, options.out_dir / "settled.csv");
   const auto drag = make_drag_model(c.drag);
-  GasSolver gas(Grid(c.grid), c.gas, c.boundaries);
+  GasSolver gas(Grid(c.grid), c.gas, c.boundaries, c.solver);
   CoupledSimulation cpl(sim, gas, *drag, c.coupled);
   Recorder rec(cpl, c);
   rec.set_settled_solid_fraction(cpl.bed_solid_fraction());
@@ -204,9 +206,10 @@ json run_cfd_case(const CfdCase& c, const CfdRunOptions& options) {
     Progress bar("coupled", static_cast<size_t>(std::ceil(c.duration_s * 1000)), options.progress, "ms");
     rec.record(0, 0);
     while (cpl.time() < c.duration_s) {
-      cpl.step();
+      const StepReport report = cpl.step();
       ++gas_steps;
-      rec.record(gas_steps, static_cast<long>(start_count - sim.size()));
+      rec.record(gas_steps, static_cast<long>(start_count - sim.size()),
+                 report.inflow_m3_s > 0 ? report.max_continuity_residual_m3_s / report.inflow_m3_s : 0.0);
       check_lost(sim, start_count, c);
       bar.update(static_cast<size_t>(cpl.time() * 1000));
     }

@@ -60,6 +60,11 @@ TEST(CfdCase, RestitutionOverrideAndErrors) {
   j = sample_json();
   j["gas"]["spout"]["width_m"] = 0.2;  // wider than the floor
   EXPECT_THROW(from(j), cor::Error);
+  j = sample_json();
+  j["gas"]["pressure_tolerance"] = 0.01;  // not a converged solve
+  EXPECT_THROW(from(j), cor::Error);
+  j["gas"]["pressure_tolerance"] = 1e-7;
+  EXPECT_DOUBLE_EQ(from(j).solver.pressure_tolerance, 1e-7);
 }
 
 TEST(CfdCase, ShortRunWritesTheContractOutputs) {

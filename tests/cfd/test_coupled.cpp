@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <numbers>
 
 #include "cor/cfd/coupled.hpp"
 #include "cor/common/error.hpp"
@@ -22,16 +23,20 @@ namespace dem = cor::dem;
 
 constexpr double kGravity = 9.81;
 constexpr double kDiameter = 4.04e-3, kDensity = 2526, kStiffness = 800;
-#ifdef COR_TEST_SANITIZED
-constexpr int kCellsX = 6, kCellsY = 3, kLayers = 12;  // 252 particles under the sanitizers (10-50x slower)
-#else
-constexpr int kCellsX = 8, kCellsY = 4, kLayers = 18;  // 648 particles, a bed ~6 cells high
-#endif
-constexpr int kCellsZ = 22;
 constexpr double kCell = 1.5 * kDiameter;  // the coupling's design cell size
 
-GridSpec bed_grid() {
-  return {{kCellsX, kCellsY, kCellsZ}, {0, 0, 0}, {kCellsX * kCell, kCellsY * kCell, kCellsZ * kCell}};
+// A box of cells_x x cells_y x cells_z cells of 1.5 d, filled with `layers` lattice layers.
+struct BedShape {
+  int cells_x, cells_y, layers, cells_z = 22;
+};
+#ifdef COR_TEST_SANITIZED
+constexpr BedShape kBed{6, 3, 12};  // 252 particles under the sanitizers (10-50x slower)
+#else
+constexpr BedShape kBed{8, 4, 18};  // 648 particles, a bed ~6 cells high
+#endif
+
+GridSpec bed_grid(const BedShape& b) {
+  return {{b.cells_x, b.cells_y, b.cells_z}, {0, 0, 0}, {b.cells_x * kCell, b.cells_y * kCell, b.cells_z * kCell}};
 }
 
 std::shared_ptr<const dem::RestitutionModel> constant_e(double e) {
@@ -40,8 +45,8 @@ std::shared_ptr<const dem::RestitutionModel> constant_e(double e) {
   return dem::make_restitution(spec, {"glass"});
 }
 
-dem::SimulationSetup bed_setup(std::vector<dem::Vec3> positions) {
-  const GridSpec g = bed_grid();
+dem::SimulationSetup bed_setup(const BedShape& b, std::vector<dem::Vec3> positions) {
+  const GridSpec g = bed_grid(b);
   dem::SimulationSetup s;
   for (const dem::Vec3& x : positions) {
     dem::Particle p;
@@ -64,17 +69,43 @@ dem::SimulationSetup bed_setup(std::vector<dem::Vec3> positions) {
 
 // A perturbed lattice poured into the box and left to settle (no gas) for 0.4 s: the packed bed all runs
 // start from.
-std::vector<dem::Vec3> settled_bed() {
-  const GridSpec g = bed_grid();
+std::vector<dem::Vec3> settled_bed(const BedShape& b) {
+  const GridSpec g = bed_grid(b);
   dem::LatticeSpec lattice;
   lattice.spacing_m = 1.1 * kDiameter;
   lattice.region_lo = {0.6 * kDiameter, 0.6 * kDiameter, 0.6 * kDiameter};
-  lattice.region_hi = {g.hi.x - 0.6 * kDiameter, g.hi.y - 0.6 * kDiameter, 0.6 * kDiameter + kLayers * lattice.spacing_m};
+  lattice.region_hi = {g.hi.x - 0.6 * kDiameter, g.hi.y - 0.6 * kDiameter, 0.6 * kDiameter + b.layers * lattice.spacing_m};
   std::vector<dem::Vec3> points = dem::lattice_points(lattice);
   dem::perturb_mt19937(points, {0.05 * kDiameter, 0.05 * kDiameter, 0.05 * kDiameter}, 3);
-  dem::Simulation sim(bed_setup(points));
+  dem::Simulation sim(bed_setup(b, points));
   sim.run(static_cast<long>(0.4 / sim.dt()));
   return sim.positions();
+}
+
+// Solid fraction inside the box shrunk by `margin` on every side and below the bed height minus margin: the
+// bulk packing, away from the walls' looser layers. Each sphere contributes the part of its volume inside
+// the region (sampled on a 10^3 grid over its bounding cube, normalised by the samples inside the sphere).
+double interior_solid_fraction(const BedShape& b, const std::vector<dem::Vec3>& x, double bed_height, double margin) {
+  const GridSpec g = bed_grid(b);
+  const dem::Vec3 lo{margin, margin, margin}, hi{g.hi.x - margin, g.hi.y - margin, bed_height - margin};
+  constexpr int kSamples = 10;
+  const double r = 0.5 * kDiameter, v = std::numbers::pi / 6 * kDiameter * kDiameter * kDiameter;
+  double solid = 0;
+  for (const dem::Vec3& p : x) {
+    int inside_sphere = 0, inside_both = 0;
+    for (int i = 0; i < kSamples; ++i)
+      for (int j = 0; j < kSamples; ++j)
+        for (int k = 0; k < kSamples; ++k) {
+          const double dx = r * (2 * (i + 0.5) / kSamples - 1), dy = r * (2 * (j + 0.5) / kSamples - 1),
+                       dz = r * (2 * (k + 0.5) / kSamples - 1);
+          if (dx * dx + dy * dy + dz * dz > r * r) continue;
+          ++inside_sphere;
+          const double sx = p.x + dx, sy = p.y + dy, sz = p.z + dz;
+          inside_both += sx > lo.x && sx < hi.x && sy > lo.y && sy < hi.y && sz > lo.z && sz < hi.z;
+        }
+    solid += v * inside_both / inside_sphere;
+  }
+  return solid / ((hi.x - lo.x) * (hi.y - lo.y) * (hi.z - lo.z));
 }
 
 struct BedRun {
@@ -83,12 +114,13 @@ struct BedRun {
 };
 
 // Superficial velocity U through the whole floor for `duration` s; averages over the last third.
-BedRun run_bed(const std::vector<dem::Vec3>& settled, const DragModel& drag, double u, double duration) {
-  dem::Simulation sim(bed_setup(settled));
+BedRun run_bed(const BedShape& shape, const std::vector<dem::Vec3>& settled, const DragModel& drag, double u,
+               double duration) {
+  dem::Simulation sim(bed_setup(shape, settled));
   Boundaries b;
   b.background_velocity_m_s = u;
   b.x_walls = b.y_walls = SideWall::free_slip;  // 4-8 cells across: no-slip walls would channel the gas
-  GasSolver gas(Grid(bed_grid()), GasProperties{}, b);
+  GasSolver gas(Grid(bed_grid(shape)), GasProperties{}, b);
   CoupledSettings cs;
   cs.dem_steps_per_gas_step = 10;
   CoupledSimulation cpl(sim, gas, drag, cs);
@@ -134,44 +166,79 @@ double fixed_bed_crossing(double u1, double r1, double u2, double r2) {
   return (-a + std::sqrt(a * a + 4 * b)) / (2 * b);
 }
 
-TEST(Coupled, SmallBedFluidizesAtWenYuMinimumFluidizationVelocity) {
+// The fluidization experiment on one bed: settle, measure the packing, run the packed branch at 0.5 and
+// 0.8 and a fluidized point at 1.5 x the drag law's U_mf at the bed's own void fraction.
+struct Fluidization {
+  size_t particles = 0;
+  double solid_fraction = 0, interior_solid_fraction = 0;  // bed mean; 2 d away from walls, floor and top
+  double umf_drag_law = 0, umf_simulated = 0, umf_correlation = 0;
+  BedRun low, mid, high;
+  double seconds = 0;
+};
+
+Fluidization fluidize(const BedShape& shape, const DragModel& drag) {
   const auto start = std::chrono::steady_clock::now();
   const GasProperties air;
   const double rho_g = air.density_kg_m3(), mu = air.viscosity_Pa_s;
-  const WenYuDrag drag;
-  const double umf_correlation = wen_yu_umf(kDiameter, kDensity, rho_g, mu);
-  const std::vector<dem::Vec3> settled = settled_bed();
+  Fluidization f;
+  f.umf_correlation = wen_yu_umf(kDiameter, kDensity, rho_g, mu);
+  const std::vector<dem::Vec3> settled = settled_bed(shape);
+  f.particles = settled.size();
+  double bed_height = 0;
+  {
+    dem::Simulation sim(bed_setup(shape, settled));
+    GasSolver gas(Grid(bed_grid(shape)), air, Boundaries{});
+    const CoupledSimulation cpl(sim, gas, drag);
+    f.solid_fraction = cpl.bed_solid_fraction();
+    bed_height = cpl.sample().bed_height_m;
+  }
+  f.interior_solid_fraction = interior_solid_fraction(shape, settled, bed_height, 2 * kDiameter);
+  f.umf_drag_law = drag_law_umf(drag, 1 - f.solid_fraction, kDiameter, kDensity, rho_g, mu);
+  // A packed bed's gas is steady within milliseconds (0.12 s is ample); fluidizing takes ~0.1-0.2 s.
+  f.low = run_bed(shape, settled, drag, 0.5 * f.umf_drag_law, 0.12);
+  f.mid = run_bed(shape, settled, drag, 0.8 * f.umf_drag_law, 0.12);
+  f.high = run_bed(shape, settled, drag, 1.5 * f.umf_drag_law, 0.3);
+  f.umf_simulated =
+      fixed_bed_crossing(0.5 * f.umf_drag_law, f.low.dp_over_weight, 0.8 * f.umf_drag_law, f.mid.dp_over_weight);
+  f.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::printf("%d x %d cells (%.0f x %.0f d), %zu particles: solid fraction %.3f (interior %.3f); U_mf: drag law at "
+              "the bed's eps %.3f m/s, simulated %.3f m/s (%+.1f%%), Wen-Yu correlation %.3f m/s (simulated %+.1f%%)\n",
+              shape.cells_x, shape.cells_y, shape.cells_x * 1.5, shape.cells_y * 1.5, f.particles, f.solid_fraction,
+              f.interior_solid_fraction, f.umf_drag_law, f.umf_simulated, 100 * (f.umf_simulated / f.umf_drag_law - 1),
+              f.umf_correlation, 100 * (f.umf_simulated / f.umf_correlation - 1));
+  std::printf("dp/W at 0.5, 0.8, 1.5 U_mf: %.3f %.3f %.3f; expansion %.3f %.3f %.3f; %.1f s\n", f.low.dp_over_weight,
+              f.mid.dp_over_weight, f.high.dp_over_weight, f.low.expansion, f.mid.expansion, f.high.expansion, f.seconds);
+  return f;
+}
+
+TEST(Coupled, SmallBedFluidizesAtWenYuMinimumFluidizationVelocity) {
   // The reference: the superficial velocity at which Wen-Yu drag carries the buoyant weight of this bed at
   // its own void fraction (the correlation assumes eps_mf ~ 0.415, 1/eps^3 = 14; a 12 x 6 d box packs
-  // looser near its walls, and U_mf ~ eps^3.65 / (1 - eps) here).
-  const double solid_fraction = [&] {
-    dem::Simulation sim(bed_setup(settled));
-    Boundaries b;
-    GasSolver gas(Grid(bed_grid()), air, b);
-    return CoupledSimulation(sim, gas, drag).bed_solid_fraction();
-  }();
-  const double umf = drag_law_umf(drag, 1 - solid_fraction, kDiameter, kDensity, rho_g, mu);
-  // A packed bed's gas is steady within milliseconds (0.12 s is ample); fluidizing takes ~0.1-0.2 s.
-  const BedRun low = run_bed(settled, drag, 0.5 * umf, 0.12);
-  const BedRun mid = run_bed(settled, drag, 0.8 * umf, 0.12);
-  const BedRun high = run_bed(settled, drag, 1.5 * umf, 0.3);
-  const double umf_sim = fixed_bed_crossing(0.5 * umf, low.dp_over_weight, 0.8 * umf, mid.dp_over_weight);
-  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::printf("particles %zu, solid fraction %.3f, U_mf: Wen-Yu drag at the bed's eps %.3f m/s, simulated %.3f m/s, "
-              "Wen-Yu correlation %.3f m/s\n", settled.size(), solid_fraction, umf, umf_sim, umf_correlation);
-  std::printf("dp/W at 0.5, 0.8, 1.5 U_mf: %.3f %.3f %.3f; expansion %.3f %.3f %.3f; %.1f s\n", low.dp_over_weight,
-              mid.dp_over_weight, high.dp_over_weight, low.expansion, mid.expansion, high.expansion, secs);
+  // looser near its walls, and U_mf ~ eps^3.65 / (1 - eps) here; docs/cfd.md has the study).
+  const Fluidization f = fluidize(kBed, WenYuDrag{});
   // The criterion: U_mf within 15% of Wen-Yu's. The crossing extrapolates from packed-bed points
   // (0.5 and 0.8 U_mf); the kernel smears the bed's top over a cell and the walls loosen it, which the
   // bed-mean eps of the reference does not see: a few percent.
-  EXPECT_NEAR(umf_sim / umf, 1.0, 0.15);
+  EXPECT_NEAR(f.umf_simulated / f.umf_drag_law, 1.0, 0.15);
   // Below U_mf the bed stays packed; above it the gas carries the weight (dp = W; wall friction and the
   // floor contacts of a bubbling 5-cell bed keep it a few percent below, its fluctuation averages over
   // 0.1 s) and the bed expands.
-  EXPECT_LT(mid.dp_over_weight, 0.85);
-  EXPECT_LT(mid.expansion, 1.01);
-  EXPECT_NEAR(high.dp_over_weight, 1.0, 0.1);
-  EXPECT_GT(high.expansion, 1.02);
+  EXPECT_LT(f.mid.dp_over_weight, 0.85);
+  EXPECT_LT(f.mid.expansion, 1.01);
+  EXPECT_NEAR(f.high.dp_over_weight, 1.0, 0.1);
+  EXPECT_GT(f.high.expansion, 1.02);
+}
+
+// The study behind the tolerance above (minutes; run with --gtest_also_run_disabled_tests
+// --gtest_filter='*UmfAgainstBoxWidth*'): wider boxes pack denser, and with the Ergun-based Gidaspow
+// drag the packed branch is the one the Wen-Yu correlation was fitted to.
+TEST(Coupled, DISABLED_UmfAgainstBoxWidth) {
+  for (const BedShape shape : {BedShape{8, 4, 18}, BedShape{16, 8, 18}, BedShape{24, 8, 18}}) {
+    std::printf("Wen-Yu drag: ");
+    fluidize(shape, WenYuDrag{});
+    std::printf("Gidaspow drag: ");
+    fluidize(shape, GidaspowDrag{});
+  }
 }
 
 }  // namespace

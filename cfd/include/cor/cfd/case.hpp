@@ -12,6 +12,7 @@
 #include "cor/cfd/coupled.hpp"
 #include "cor/cfd/gas.hpp"
 #include "cor/cfd/grid.hpp"
+#include "cor/cfd/solver.hpp"
 #include "cor/dem/case.hpp"
 
 namespace cor::cfd {
@@ -23,6 +24,7 @@ struct CfdCase {
   GridSpec grid;  // box = the DEM domain
   GasProperties gas;
   Boundaries boundaries;
+  SolverSettings solver;  // gas.pressure_tolerance
   std::string drag = "bvk";
   CoupledSettings coupled;
   double duration_s = 0;         // coupled time after settling
