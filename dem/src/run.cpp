@@ -3,6 +3,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
@@ -25,6 +26,13 @@ class Outputs {
   Outputs(std::filesystem::path dir, const OutputSpec& spec) : dir_(std::move(dir)), spec_(spec) {
     ensure_directory(dir_);
     if (spec_.snapshots) ensure_directory(dir_ / "snapshots");
+  }
+
+  // Steps from `step` on until the next output is due (the run goes that far in one call).
+  long steps_to_next_output(long step) const {
+    auto to_next = [step](long every) { return every > 0 ? every - step % every : std::numeric_limits<long>::max(); };
+    return std::min(to_next(spec_.series_every), spec_.snapshots ? to_next(spec_.snapshot_every)
+                                                                 : std::numeric_limits<long>::max());
   }
 
   void observe(const Simulation& sim, bool last) {
@@ -54,24 +62,38 @@ class Outputs {
 class ThreadChooser {
  public:
   ThreadChooser(Simulation& sim, bool enabled) : sim_(sim), enabled_(enabled && sim.max_threads() > 1) {}
-  void before_step(long step) {
-    if (!enabled_) return;
-    const long phase = step % kWindow;
-    if (phase == 0) sim_.set_active_threads(sim_.max_threads()), start_ = Clock::now();
-    if (phase == kProbe) many_s_ = seconds_since(start_), sim_.set_active_threads(1), start_ = Clock::now();
-  }
-  void after_step(long step) {
-    if (!enabled_ || step % kWindow != 2 * kProbe - 1) return;
-    const double one_s = seconds_since(start_);
-    // Asymmetric on purpose: a wrong "all threads" under load costs up to 10x, a wrong "one" at most 2x.
-    sim_.set_active_threads(many_s_ < kRequiredGain * one_s ? sim_.max_threads() : 1);
+  // Call before running from `step` on; returns how many steps may run before the next call.
+  long before(long step) {
+    if (!enabled_) return std::numeric_limits<long>::max();
+    const long phase = step - probe_start_;
+    if (phase == 0) {
+      sim_.set_active_threads(sim_.max_threads());
+      start_ = Clock::now();
+    } else if (phase == kProbe) {
+      many_s_ = seconds_since(start_);
+      sim_.set_active_threads(1);
+      start_ = Clock::now();
+    } else if (phase == 2 * kProbe) {
+      const double one_s = seconds_since(start_);
+      // Asymmetric on purpose: a wrong "all threads" under load costs up to 10x, a wrong "one" at most 2x.
+      const bool many = many_s_ < kRequiredGain * one_s;
+      // The same choice again: probe less often (each probe runs the slower way for kProbe steps).
+      window_ = many == many_ ? std::min(2 * window_, kMaxWindow) : kMinWindow;
+      many_ = many;
+      sim_.set_active_threads(many ? sim_.max_threads() : 1);
+      probe_start_ += window_;
+    }
+    const long next = step - probe_start_;  // < 0 before the next probe, else within one
+    return next < 0 ? -next : next < kProbe ? kProbe - next : 2 * kProbe - next;
   }
 
  private:
-  static constexpr long kWindow = 2000, kProbe = 200;
+  static constexpr long kMinWindow = 2000, kMaxWindow = 8000, kProbe = 200;
   static constexpr double kRequiredGain = 0.8;
   Simulation& sim_;
   bool enabled_;
+  long probe_start_ = 0, window_ = kMinWindow;
+  bool many_ = false;
   Clock::time_point start_;
   double many_s_ = 0;
 };
@@ -122,16 +144,20 @@ nlohmann::json run_case(Case c, const RunOptions& options) {
   long done = 0;
   ThreadChooser chooser(sim, c.setup_threads_auto);
   try {
-    for (; done < steps; ++done) {
-      chooser.before_step(done);
-      sim.step();
-      chooser.after_step(done);
-      outputs.observe(sim, done + 1 == steps);
-      if ((done & 1023) == 0) progress.update(static_cast<size_t>(done));
+    // The simulation runs in chunks up to the next output, probe or progress update: its thread team
+    // lives for a whole chunk.
+    constexpr long kProgressEvery = 1024;
+    while (done < steps) {
+      const long chunk = std::min({steps - done, chooser.before(done), outputs.steps_to_next_output(done),
+                                   kProgressEvery - done % kProgressEvery});
+      sim.run(chunk);
+      done += chunk;
+      outputs.observe(sim, done == steps);
+      progress.update(static_cast<size_t>(done));
     }
   } catch (const Error& e) {
     progress.finish();
-    nlohmann::json summary = summary_of(c, sim, seconds_since(start), setup_s, done);
+    nlohmann::json summary = summary_of(c, sim, seconds_since(start), setup_s, sim.steps());
     summary["status"] = "failed";
     summary["error"] = e.what();
     outputs.save_series();

@@ -8,6 +8,7 @@
 
 #include "cor/common/error.hpp"
 #include "cor/common/strings.hpp"
+#include "team_barrier.hpp"
 
 #ifdef _OPENMP
 #include <omp.h>
@@ -83,9 +84,11 @@ inline double damping_window(const ContactKinematics& k, const ContactParameters
   return std::max(0.0, window_end - covered);
 }
 
+template <bool kWindowDamping>
 inline Vec3 lsd_force(const ContactKinematics& k, const ContactParameters& p, double dt, ContactHistory& h,
-                      bool first_step, bool window_damping, Vec3& tangential_force) {
-  const double window = window_damping ? damping_window(k, p, dt, first_step, h) : 1.0;
+                      bool first_step, Vec3& tangential_force) {
+  double window = 1.0;
+  if constexpr (kWindowDamping) window = damping_window(k, p, dt, first_step, h);
   const double eta_n = h.eta_n * window, eta_t = h.eta_t * window;
   const double fn = p.kn_N_per_m * k.overlap - eta_n * k.normal_velocity;
   // Keep the spring in the current tangent plane (the contact rotates) without changing its length.
@@ -141,21 +144,23 @@ Simulation::Simulation(SimulationSetup setup) : setup_(std::move(setup)) {
   skin_ = setup_.skin_m.value_or(0.0);
   if (!setup_.skin_m && !radius_.empty()) skin_ = 0.4 * *std::min_element(radius_.begin(), radius_.end());
   if (!(skin_ >= 0) || !std::isfinite(skin_)) throw Error("neighbour skin must be >= 0");
-  thread_force_.assign(max_threads_, std::vector<Vec3>(x_.size()));
-  thread_torque_.assign(max_threads_, std::vector<Vec3>(x_.size()));
+  spill_force_.resize(max_threads_);
+  spill_torque_.resize(max_threads_);
   thread_error_.assign(max_threads_, nullptr);
+  thread_flags_.assign(static_cast<size_t>(max_threads_ * kFlagStride), 0);
   wall_history_.assign(walls_.size() * x_.size(), ContactHistory{});
   wall_touching_.assign(x_.size(), 0);
   rebuild_list();
-  thread_flags_.assign(static_cast<size_t>(max_threads_ * kFlagStride), 0);
   point_damping_velocities();
-  // Forces at t = 0, which the first step's half kick needs.
-  if (threads_ > 1) {
-#pragma omp parallel num_threads(threads_)
-    compute_forces_and_finish_kick(false);
-  } else {
-    compute_forces_and_finish_kick(false);
-  }
+  // Forces at t = 0, which the first step's half kick needs (serially: it is done once).
+  const int threads = threads_;
+  threads_ = 1;
+  partition_threads();
+  if (setup_.damping_at_half_step) own_particles<false>(0, false); else own_particles<true>(0, false);
+  if (setup_.damping_at_half_step) pair_forces<false>(0); else pair_forces<true>(0);
+  finish_kick(0, false);
+  threads_ = threads;
+  partition_threads();
   rethrow_thread_errors();
 }
 
@@ -260,7 +265,10 @@ void Simulation::set_external_forces(std::vector<Vec3> forces) {
 }
 
 void Simulation::set_active_threads(int threads) {
-  threads_ = std::clamp(threads, 1, max_threads_);
+  const int clamped = std::clamp(threads, 1, max_threads_);
+  if (clamped == threads_) return;
+  threads_ = clamped;
+  partition_threads();
 }
 
 void Simulation::point_damping_velocities() {
@@ -268,28 +276,67 @@ void Simulation::point_damping_velocities() {
   damping_w_ = (setup_.damping_at_half_step ? w_ : w_predicted_).data();
 }
 
+void Simulation::step() { run(1); }
+
 void Simulation::run(long steps) {
-  for (long s = 0; s < steps; ++s) step();
-}
-
-void Simulation::step() {
-  // One parallel region per step: its few barriers are the only synchronisation (thread start-up and
-  // joins per loop would cost more than a small system's whole step).
-  if (threads_ > 1) {
+  while (steps > 0) {
+    long done = 0;
+    if (threads_ > 1) {
+      // One team for the whole run: a step's only synchronisation is its three barriers (a team per step,
+      // or per loop, would cost more than a small system's whole step).
+      int team = threads_;
+      TeamBarrier barrier(threads_);
+      barrier_ = &barrier;
 #pragma omp parallel num_threads(threads_)
-    step_in_team();
-  } else {
-    step_in_team();
+      {
+#ifdef _OPENMP
+#pragma omp single
+        team = omp_get_num_threads();  // the runtime may give fewer threads than asked for
+#endif
+        if (team == threads_) {
+          const long d = team_steps(steps);
+          if (thread_index() == 0) done = d;
+        }
+      }
+      barrier_ = nullptr;
+      if (team != threads_) {  // then run with what it gives
+        max_threads_ = threads_ = std::max(1, team);
+        partition_threads();
+        continue;
+      }
+    } else {
+      done = team_steps(steps);
+    }
+    steps_ += done;
+    steps -= done;
+    rethrow_thread_errors();
+    if (any_thread_flag(kSuspicious)) handle_bad_state();
   }
-  rethrow_thread_errors();
-  ++steps_;
-  if (any_thread_flag(kSuspicious)) handle_bad_state();
 }
 
-void Simulation::step_in_team() {
-  first_half_kick_and_drift();  // ends with a barrier: every thread sees every flag
-  if (any_thread_flag(kRebuild)) rebuild_in_team();
-  compute_forces_and_finish_kick(true);
+long Simulation::team_steps(long steps) {
+  const int t = thread_index();
+  const bool predicted = !setup_.damping_at_half_step;
+  thread_flag(t, kFailed) = 0;
+  long done = 0;
+  while (done < steps) {
+    if (predicted) own_particles<true>(t, true); else own_particles<false>(t, true);
+    team_barrier();  // every position and every flag is visible to all
+    if (any_thread_flag(kRebuild)) rebuild_in_team();
+    if (predicted) pair_forces<true>(t); else pair_forces<false>(t);
+    team_barrier();
+    finish_kick(t, true);
+    team_barrier();
+    ++done;
+    // Every thread reads the same flags, so all leave together.
+    if (any_thread_flag(kFailed)) return done - 1;  // as if the failed step had not been counted
+    if (any_thread_flag(kSuspicious)) return done;
+  }
+  return done;
+}
+
+void Simulation::team_barrier() const {
+  if (threads_ > 1) barrier_->wait();
 }
 
 bool Simulation::any_thread_flag(int which) const {
@@ -298,31 +345,74 @@ bool Simulation::any_thread_flag(int which) const {
   return false;
 }
 
-int& Simulation::thread_flag(int which) {
-  return thread_flags_[static_cast<size_t>(thread_index() * kFlagStride + which)];
+void Simulation::partition_threads() {
+  const size_t n = x_.size();
+  const size_t* row = neighbors_.row_start_data();
+  const int* second = neighbors_.second_data();
+  const ContactHistory* history = neighbors_.history_data();
+  part_.assign(static_cast<size_t>(threads_) + 1, n);
+  part_[0] = 0;
+  spill_end_.assign(static_cast<size_t>(threads_), n);
+  if (threads_ == 1 || n == 0) return;
+  // A row's cost: the particle's own work, its listed pairs, and more for those in contact now (they
+  // mostly still are until the next rebuild).
+  constexpr double kParticleWeight = 2, kContactWeight = 3;
+  std::vector<double> cumulative(n + 1, 0);
+  for (size_t i = 0; i < n; ++i) {
+    double w = kParticleWeight + static_cast<double>(row[i + 1] - row[i]);
+    for (size_t p = row[i]; p < row[i + 1]; ++p) w += history[p].active ? kContactWeight : 0;
+    cumulative[i + 1] = cumulative[i] + w;
+  }
+  for (int t = 1; t < threads_; ++t) {
+    const double target = cumulative[n] * t / threads_;
+    part_[t] = static_cast<size_t>(std::lower_bound(cumulative.begin(), cumulative.end(), target) - cumulative.begin());
+    part_[t] = std::clamp(part_[t], part_[t - 1], n);
+  }
+  for (int t = 0; t < threads_; ++t) {
+    const size_t end = part_[t + 1];
+    size_t reach = end;
+    for (size_t i = part_[t]; i < end; ++i)  // rows are sorted: the last pair of a row has its largest j
+      if (row[i + 1] > row[i]) reach = std::max(reach, static_cast<size_t>(second[row[i + 1] - 1]) + 1);
+    spill_end_[t] = reach;
+    // Entries in use are zero (finish_kick clears what it adds), so resizing keeps them zero.
+    spill_force_[t].resize(reach - end);
+    spill_torque_[t].resize(reach - end);
+  }
 }
 
-void Simulation::first_half_kick_and_drift() {
-  const long n = static_cast<long>(x_.size());
+template <bool kPredicted>
+void Simulation::own_particles(int thread, bool advance) {
+  const size_t begin = part_[thread], end = part_[thread + 1];
   const double half_dt = 0.5 * dt_, dt = dt_;
-  const bool predict = !setup_.damping_at_half_step;
   // Rebuild once any particle may have moved half the skin: two particles approaching each other could
-  // then have closed the whole skin.
-  const double trigger2 = 0.25 * skin_ * skin_;
-  int& rebuild = thread_flag(kRebuild);
-  rebuild = 0;
-#pragma omp for schedule(static)
-  for (long i = 0; i < n; ++i) {
-    const Vec3 dv = f_[i] * (half_dt * inv_mass_[i]), dw = torque_[i] * (half_dt * inv_inertia_[i]);
-    v_[i] += dv;
-    w_[i] += dw;
-    x_[i] += v_[i] * dt;
-    if (predict) {
-      v_predicted_[i] = v_[i] + dv;
-      w_predicted_[i] = w_[i] + dw;
+  // then have closed the whole skin. A particle's own wall candidates stay valid until it alone has
+  // moved the whole skin (then it tests every wall).
+  const double trigger2 = 0.25 * skin_ * skin_, walls_valid2 = skin_ * skin_;
+  const std::uint32_t all_walls = walls_.empty() ? 0 : ~std::uint32_t{0} >> (32 - walls_.size());
+  const Vec3 g = setup_.gravity;
+  const bool external = !external_.empty();
+  int rebuild = 0;
+  for (size_t i = begin; i < end; ++i) {
+    if (advance) {
+      const Vec3 dv = f_[i] * (half_dt * inv_mass_[i]), dw = torque_[i] * (half_dt * inv_inertia_[i]);
+      v_[i] += dv;
+      w_[i] += dw;
+      x_[i] += v_[i] * dt;
+      if constexpr (kPredicted) {
+        v_predicted_[i] = v_[i] + dv;
+        w_predicted_[i] = w_[i] + dw;
+      }
     }
-    rebuild |= norm2(x_[i] - x_at_build_[i]) > trigger2 ? 1 : 0;
+    const double moved2 = norm2(x_[i] - x_at_build_[i]);
+    rebuild |= moved2 > trigger2 ? 1 : 0;
+    Vec3 force = g * mass_[i], torque{};
+    if (external) force += external_[i];
+    const std::uint32_t candidates = moved2 > walls_valid2 ? all_walls : wall_candidates_[i];
+    if ((candidates | wall_touching_[i]) != 0) wall_forces<kPredicted>(i, candidates, force, torque);
+    f_[i] = force;
+    torque_[i] = torque;
   }
+  thread_flag(thread, kRebuild) = rebuild;
 }
 
 void Simulation::rebuild_list(const std::vector<int>* new_to_old) {
@@ -350,6 +440,8 @@ void Simulation::rebuild_in_team(const std::vector<int>* new_to_old) {
       mask |= dot(x_[i], wall_normal_[w]) - wall_offset_[w] < radius_[i] + skin_ ? std::uint32_t{1} << w : 0;
     wall_candidates_[i] = mask;
   }
+#pragma omp single
+  partition_threads();
 }
 
 void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, int thread) {
@@ -360,6 +452,7 @@ void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, int 
   } catch (...) {
     // Exceptions must not cross the parallel region: kept and rethrown by the calling thread after it.
     if (!thread_error_[thread]) thread_error_[thread] = std::current_exception();
+    thread_flag(thread, kFailed) = 1;
   }
   const ContactParameters& p = setup_.contact;
   h.active = true;
@@ -371,13 +464,12 @@ void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, int 
                   : p.eta_t_over_eta_n * h.eta_n;
 }
 
-void Simulation::apply_wall_forces(size_t i, Vec3& force, Vec3& torque) {
-  // Most particles touch no wall: the per-particle bit mask of touching walls spares them any access to
-  // the wall contact histories.
-  // Only walls listed at the last rebuild (within radius + skin then) can be touched now.
-  std::uint32_t candidates = wall_candidates_[i];
+template <bool kPredicted>
+void Simulation::wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Vec3& torque) {
+  // Most particles touch no wall (the caller skips them): the per-particle bit mask of touching walls
+  // spares them any access to the wall contact histories. Only walls listed at the last rebuild (within
+  // radius + skin then) can be touched now.
   std::uint32_t& touching = wall_touching_[i];
-  if ((candidates | touching) == 0) return;
   const size_t walls = walls_.size();
   const Vec3 position = x_[i];
   const double radius = radius_[i];
@@ -391,118 +483,131 @@ void Simulation::apply_wall_forces(size_t i, Vec3& force, Vec3& torque) {
   touching = near;
   for (; near; near &= near - 1) {
     const size_t w = static_cast<size_t>(std::countr_zero(near));
-    const PlaneWall& wall = walls_[w];
-    const double distance = dot(position, wall_normal_[w]) - wall_offset_[w];
-    ContactHistory& h = wall_history_[i * walls_.size() + w];
+    const Vec3& normal = wall_normal_[w];
+    const double distance = dot(position, normal) - wall_offset_[w];
+    ContactHistory& h = wall_history_[i * walls + w];
     ContactKinematics k;
-    k.normal = wall.normal;
-    k.overlap = radius_[i] - distance;
+    k.normal = normal;
+    k.overlap = radius - distance;
     k.m_eff = mass_[i];
     k.lever_i = distance;
     k.lever_j = 0;
-    const Vec3& vd = damping_v_[i];
-    k.normal_velocity = dot(vd, k.normal);
-    k.tangential_velocity = tangent_part(vd - cross(damping_w_[i], k.normal) * distance, k.normal);
-    k.tangential_displacement_rate = tangent_part(v_[i] - cross(w_[i], k.normal) * distance, k.normal);
-    k.normal_displacement_rate = dot(v_[i], k.normal);
+    k.normal_displacement_rate = dot(v_[i], normal);
+    k.tangential_displacement_rate = tangent_part(v_[i] - cross(w_[i], normal) * distance, normal);
+    if constexpr (kPredicted) {
+      k.normal_velocity = dot(v_predicted_[i], normal);
+      k.tangential_velocity = tangent_part(v_predicted_[i] - cross(w_predicted_[i], normal) * distance, normal);
+    } else {
+      k.normal_velocity = k.normal_displacement_rate;
+      k.tangential_velocity = k.tangential_displacement_rate;
+    }
     const bool first_step = !h.active;
     if (first_step) {
-      ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], wall.material, temperature_[i],
-                        temperature_[i], radius_[i], mass_[i], true};
+      ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], walls_[w].material, temperature_[i],
+                        temperature_[i], radius, mass_[i], true};
       start_contact(h, impact, thread_index());
     }
     Vec3 ft;
-    force += lsd_force(k, setup_.contact, dt_, h, first_step, !setup_.damping_at_half_step, ft);
-    torque -= cross(k.normal, ft) * k.lever_i;
+    force += lsd_force<kPredicted>(k, setup_.contact, dt_, h, first_step, ft);
+    torque -= cross(normal, ft) * k.lever_i;
   }
 }
 
-void Simulation::apply_pair_forces(int thread, Vec3* force, Vec3* torque) {
-  const long pairs = static_cast<long>(neighbors_.size());
-  const int* first = neighbors_.first_data();
+template <bool kPredicted>
+void Simulation::pair_forces(int thread) {
+  const size_t begin = part_[thread], end = part_[thread + 1];
+  const size_t* row = neighbors_.row_start_data();
   const int* second = neighbors_.second_data();
   ContactHistory* history = neighbors_.history_data();
-  // Contacts cluster (the bed at the bottom holds nearly all of them, the listed pairs above are mostly
-  // apart), so equal static shares would leave one thread waiting: chunks are handed out dynamically,
-  // which the per-thread force buffers allow.
-#pragma omp for schedule(dynamic, 512) nowait
-  for (long p = 0; p < pairs; ++p) {
-    const int i = first[p], j = second[p];
-    const Vec3 d = x_[i] - x_[j];
-    const double r2 = norm2(d);
-    const double radsum = radius_[i] + radius_[j];
-    ContactHistory& h = history[p];
-    if (r2 >= radsum * radsum) {
-      if (h.active) h.active = false;  // written only on change: most listed pairs never touch
-      continue;
+  Vec3* spill_force = spill_force_[thread].data();
+  Vec3* spill_torque = spill_torque_[thread].data();
+  const ContactParameters& params = setup_.contact;
+  const double dt = dt_;
+  for (size_t i = begin; i < end; ++i) {
+    const size_t p_end = row[i + 1];
+    size_t p = row[i];
+    if (p == p_end) continue;
+    const Vec3 xi = x_[i], vi = v_[i], wi = w_[i];
+    const double ri = radius_[i], inv_mass_i = inv_mass_[i];
+    Vec3 force_i{}, torque_i{};
+    for (; p < p_end; ++p) {
+      const size_t j = static_cast<size_t>(second[p]);
+      const Vec3 d = xi - x_[j];
+      const double r2 = norm2(d);
+      const double rj = radius_[j], radsum = ri + rj;
+      ContactHistory& h = history[p];
+      if (r2 >= radsum * radsum) {
+        if (h.active) h.active = false;  // written only on change: most listed pairs never touch
+        continue;
+      }
+      const double r = std::sqrt(r2), inv_r = 1.0 / r;
+      ContactKinematics k;
+      k.normal = d * inv_r;
+      k.overlap = radsum - r;
+      k.lever_i = (r2 + (ri - rj) * radsum) * (0.5 * inv_r);  // (r^2 + r_i^2 - r_j^2) / 2r
+      k.lever_j = r - k.lever_i;
+      const Vec3 relative = vi - v_[j];
+      k.normal_displacement_rate = dot(relative, k.normal);
+      k.tangential_displacement_rate =
+          tangent_part(relative - cross(wi * k.lever_i + w_[j] * k.lever_j, k.normal), k.normal);
+      if constexpr (kPredicted) {
+        const Vec3 damped = v_predicted_[i] - v_predicted_[j];
+        k.normal_velocity = dot(damped, k.normal);
+        k.tangential_velocity = tangent_part(
+            damped - cross(w_predicted_[i] * k.lever_i + w_predicted_[j] * k.lever_j, k.normal), k.normal);
+      } else {
+        k.normal_velocity = k.normal_displacement_rate;
+        k.tangential_velocity = k.tangential_displacement_rate;
+      }
+      k.m_eff = 1.0 / (inv_mass_i + inv_mass_[j]);
+      const bool first_step = !h.active;
+      if (first_step) {
+        ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], material_[j], temperature_[i],
+                          temperature_[j], ri * rj / radsum, k.m_eff, false};
+        start_contact(h, impact, thread);
+      }
+      Vec3 ft;
+      const Vec3 f = lsd_force<kPredicted>(k, params, dt, h, first_step, ft);
+      const Vec3 n_cross_ft = cross(k.normal, ft);
+      force_i += f;
+      torque_i -= n_cross_ft * k.lever_i;
+      // j > i: it is the thread's own particle unless past its range.
+      Vec3& force_j = j < end ? f_[j] : spill_force[j - end];
+      Vec3& torque_j = j < end ? torque_[j] : spill_torque[j - end];
+      force_j -= f;
+      torque_j -= n_cross_ft * k.lever_j;
     }
-    const double r = std::sqrt(r2);
-    ContactKinematics k;
-    k.normal = d * (1.0 / r);
-    k.overlap = radsum - r;
-    k.lever_i = (r2 + radius_[i] * radius_[i] - radius_[j] * radius_[j]) / (2 * r);
-    k.lever_j = r - k.lever_i;
-    const Vec3 relative = damping_v_[i] - damping_v_[j];
-    k.normal_velocity = dot(relative, k.normal);
-    k.tangential_velocity =
-        tangent_part(relative - cross(damping_w_[i] * k.lever_i + damping_w_[j] * k.lever_j, k.normal), k.normal);
-    const Vec3 half_step_relative = v_[i] - v_[j];
-    k.normal_displacement_rate = dot(half_step_relative, k.normal);
-    k.tangential_displacement_rate = tangent_part(
-        half_step_relative - cross(w_[i] * k.lever_i + w_[j] * k.lever_j, k.normal), k.normal);
-    k.m_eff = 1.0 / (inv_mass_[i] + inv_mass_[j]);
-    const bool first_step = !h.active;
-    if (first_step) {
-      ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], material_[j], temperature_[i],
-                        temperature_[j], radius_[i] * radius_[j] / radsum, k.m_eff, false};
-      start_contact(h, impact, thread);
-    }
-    Vec3 ft;
-    const Vec3 f = lsd_force(k, setup_.contact, dt_, h, first_step, !setup_.damping_at_half_step, ft);
-    const Vec3 n_cross_ft = cross(k.normal, ft);
-    force[i] += f;
-    force[j] -= f;
-    torque[i] -= n_cross_ft * k.lever_i;
-    torque[j] -= n_cross_ft * k.lever_j;
+    f_[i] += force_i;
+    torque_[i] += torque_i;
   }
 }
 
-void Simulation::compute_forces_and_finish_kick(bool kick) {
-  const long n = static_cast<long>(x_.size());
-  const Domain& domain = setup_.domain;
-  const double half_dt = kick ? 0.5 * dt_ : 0.0;
-  const Vec3 g = setup_.gravity;
-  {
-    const int t = thread_index();
-    int& suspicious = thread_flag(kSuspicious);
-    suspicious = 0;
-    Vec3* force = t == 0 ? f_.data() : thread_force_[t].data();
-    Vec3* torque = t == 0 ? torque_.data() : thread_torque_[t].data();
-#pragma omp for schedule(static)
-    for (long i = 0; i < n; ++i) {
-      f_[i] = g * mass_[i];
-      if (!external_.empty()) f_[i] += external_[i];
-      torque_[i] = {};
-      apply_wall_forces(static_cast<size_t>(i), f_[i], torque_[i]);
-      for (int k = 1; k < threads_; ++k) thread_force_[k][i] = thread_torque_[k][i] = Vec3{};
-    }
-    apply_pair_forces(t, force, torque);
-#pragma omp barrier
-#pragma omp for schedule(static)
-    for (long i = 0; i < n; ++i) {
-      for (int k = 1; k < threads_; ++k) {
-        f_[i] += thread_force_[k][i];
-        torque_[i] += thread_torque_[k][i];
-      }
-      v_[i] += f_[i] * (half_dt * inv_mass_[i]);
-      w_[i] += torque_[i] * (half_dt * inv_inertia_[i]);
-      // NaN fails every comparison, so one test covers both a non-finite state and leaving the domain.
-      const Vec3& p = x_[i];
-      const bool inside = p.x >= domain.lo.x && p.x <= domain.hi.x && p.y >= domain.lo.y && p.y <= domain.hi.y &&
-                          p.z >= domain.lo.z && p.z <= domain.hi.z;
-      suspicious |= inside && std::isfinite(norm2(v_[i]) + norm2(w_[i])) ? 0 : 1;
+void Simulation::finish_kick(int thread, bool kick) {
+  const size_t begin = part_[thread], end = part_[thread + 1];
+  // The pair forces other threads put on these particles (only threads before this one reach them).
+  for (int u = 0; u < thread; ++u) {
+    const size_t base = part_[u + 1], lo = std::max(begin, base), hi = std::min(end, spill_end_[u]);
+    Vec3* spill_force = spill_force_[u].data();
+    Vec3* spill_torque = spill_torque_[u].data();
+    for (size_t k = lo; k < hi; ++k) {
+      f_[k] += spill_force[k - base];
+      torque_[k] += spill_torque[k - base];
+      spill_force[k - base] = spill_torque[k - base] = Vec3{};
     }
   }
+  const Domain& domain = setup_.domain;
+  const double half_dt = kick ? 0.5 * dt_ : 0.0;
+  int suspicious = 0;
+  for (size_t i = begin; i < end; ++i) {
+    v_[i] += f_[i] * (half_dt * inv_mass_[i]);
+    w_[i] += torque_[i] * (half_dt * inv_inertia_[i]);
+    // NaN fails every comparison, so one test covers both a non-finite state and leaving the domain.
+    const Vec3& p = x_[i];
+    const bool inside = p.x >= domain.lo.x && p.x <= domain.hi.x && p.y >= domain.lo.y && p.y <= domain.hi.y &&
+                        p.z >= domain.lo.z && p.z <= domain.hi.z;
+    suspicious |= inside && std::isfinite(norm2(v_[i]) + norm2(w_[i])) ? 0 : 1;
+  }
+  thread_flag(thread, kSuspicious) = suspicious;
 }
 
 void Simulation::rethrow_thread_errors() {
@@ -551,8 +656,6 @@ void Simulation::remove_particles(const std::vector<char>& leaving) {
     for (size_t w = 0; w < walls_.size(); ++w) walls[k * walls_.size() + w] = wall_history_[new_to_old[k] * walls_.size() + w];
   wall_history_.swap(walls);
   compact(wall_touching_);
-  for (auto& buffer : thread_force_) buffer.resize(new_to_old.size());
-  for (auto& buffer : thread_torque_) buffer.resize(new_to_old.size());
   removed_ += static_cast<long>(n - new_to_old.size());
   point_damping_velocities();
   rebuild_list(&new_to_old);

@@ -36,6 +36,8 @@ class NeighborList {
   const int* first_data() const { return first_.data(); }
   const int* second_data() const { return second_.data(); }
   ContactHistory* history_data() { return history_.data(); }
+  // The pairs of particle i (its row) are [row_start_data()[i], row_start_data()[i + 1]), sorted by j.
+  const size_t* row_start_data() const { return row_start_.data(); }
   long builds() const { return builds_; }
 
  private:

@@ -18,6 +18,8 @@
 
 namespace cor::dem {
 
+class TeamBarrier;
+
 struct Particle {
   Vec3 position, velocity, angular_velocity;
   double radius_m = 0;
@@ -116,16 +118,23 @@ class Simulation {
   void initialise_particles();
   void check_initial_overlaps() const;
   void choose_time_step();
-  // The step's parts run inside one OpenMP team (or serially); each is called by every thread.
-  void step_in_team();
-  void first_half_kick_and_drift();  // sets the thread's kRebuild flag
+  // The steps run inside one OpenMP team (or serially). Each thread owns a contiguous range of particles,
+  // the same for every phase of a step (partition_threads); each phase is called by every thread.
+  long team_steps(long steps);  // returns the steps completed; stops after a step that raised a flag
+  // Own particles: the first half kick and the drift (when advance), then the new step's force from gravity,
+  // the external force and the walls. Sets the thread's kRebuild flag.
+  template <bool kPredicted> void own_particles(int thread, bool advance);
+  // The pairs of the thread's rows; forces on particles past its range go to its spill buffer.
+  template <bool kPredicted> void pair_forces(int thread);
+  // Own particles: add the other threads' spill buffers, the second half kick (when kick); sets kSuspicious.
+  void finish_kick(int thread, bool kick);
+  template <bool kPredicted> void wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Vec3& torque);
   void rebuild_in_team(const std::vector<int>* new_to_old = nullptr);
   void rebuild_list(const std::vector<int>* new_to_old = nullptr);
-  void compute_forces_and_finish_kick(bool kick);  // sets kSuspicious: a particle non-finite or outside
+  void partition_threads();  // after every rebuild and change of the thread count
+  void team_barrier() const;
   bool any_thread_flag(int which) const;
-  int& thread_flag(int which);
-  void apply_wall_forces(size_t i, Vec3& force, Vec3& torque);
-  void apply_pair_forces(int thread, Vec3* force, Vec3* torque);
+  int& thread_flag(int thread, int which) { return thread_flags_[static_cast<size_t>(thread * kFlagStride + which)]; }
   void start_contact(ContactHistory& h, const ImpactInfo& impact, int thread);
   void handle_bad_state();
   void remove_particles(const std::vector<char>& leaving);
@@ -150,12 +159,17 @@ class Simulation {
   std::vector<ContactHistory> wall_history_;  // [particle * walls + wall]
   std::vector<std::uint32_t> wall_touching_;  // per particle: bit w set while it touches wall w
   std::vector<std::uint32_t> wall_candidates_;  // per particle: walls within reach until the next rebuild
-  std::vector<std::vector<Vec3>> thread_force_, thread_torque_;
+  // Thread t owns particles [part_[t], part_[t+1]) (balanced by the pairs listed in their rows); it writes
+  // the pair forces on particles past its range into its spill buffer (index k - part_[t+1], up to
+  // spill_end_[t]), which their owners add in finish_kick and clear.
+  std::vector<size_t> part_, spill_end_;
+  std::vector<std::vector<Vec3>> spill_force_, spill_torque_;
   std::vector<std::exception_ptr> thread_error_;
-  static constexpr int kRebuild = 0, kSuspicious = 1;
+  static constexpr int kRebuild = 0, kSuspicious = 1, kFailed = 2;
   static constexpr int kFlagStride = 16;  // one cache line per thread's flags
   std::vector<int> thread_flags_;
   NeighborList neighbors_;
+  TeamBarrier* barrier_ = nullptr;  // the running team's, during run()
   double dt_ = 0, skin_ = 0, shortest_contact_time_ = 0;
   long steps_ = 0, removed_ = 0;
   int threads_ = 1, max_threads_ = 1;
