@@ -156,7 +156,7 @@ Simulation::Simulation(SimulationSetup setup) : setup_(std::move(setup)) {
   const int threads = threads_;
   threads_ = 1;
   partition_threads();
-  if (setup_.damping_at_half_step) own_particles<false>(0, false); else own_particles<true>(0, false);
+  if (setup_.damping_at_half_step) own_particles<false, false>(0, false); else own_particles<true, false>(0, false);
   if (setup_.damping_at_half_step) pair_forces<false>(0); else pair_forces<true>(0);
   finish_kick(0, false);
   threads_ = threads;
@@ -310,7 +310,7 @@ void Simulation::run(long steps) {
     steps_ += done;
     steps -= done;
     rethrow_thread_errors();
-    if (any_thread_flag(kSuspicious)) handle_bad_state();
+    if (any_thread_flag(kLeft) || any_thread_flag(kNonFinite)) handle_bad_state();
   }
 }
 
@@ -318,21 +318,29 @@ long Simulation::team_steps(long steps) {
   const int t = thread_index();
   const bool predicted = !setup_.damping_at_half_step;
   thread_flag(t, kFailed) = 0;
+  thread_flag(t, kNonFinite) = 0;
+  // A step is: own particles (first half kick, drift, own forces), pair forces, own particles (second half
+  // kick). The second half kick of one step and the first of the next run in one pass over the particles
+  // (the same arithmetic as two passes), except after the last step of the call or a step that raised a flag.
+  if (predicted) own_particles<true, false>(t); else own_particles<false, false>(t);
   long done = 0;
-  while (done < steps) {
-    if (predicted) own_particles<true>(t, true); else own_particles<false>(t, true);
+  while (true) {
     team_barrier();  // every position and every flag is visible to all
+    if (any_thread_flag(kNonFinite)) break;  // the particle that went non-finite was not advanced
     if (any_thread_flag(kRebuild)) rebuild_in_team();
     if (predicted) pair_forces<true>(t); else pair_forces<false>(t);
     team_barrier();
-    finish_kick(t, true);
-    team_barrier();
     ++done;
-    // Every thread reads the same flags, so all leave together.
-    if (any_thread_flag(kFailed)) return done - 1;  // as if the failed step had not been counted
-    if (any_thread_flag(kSuspicious)) return done;
+    const bool stop = done == steps || any_thread_flag(kLeft) || any_thread_flag(kFailed);
+    team_barrier();  // all have read the flags before any thread writes them again
+    if (stop) {
+      finish_kick(t, true);
+      break;
+    }
+    if (predicted) own_particles<true, true>(t); else own_particles<false, true>(t);
   }
-  return done;
+  // Every thread read the same flags, so all leave together.
+  return any_thread_flag(kFailed) ? done - 1 : done;  // a failed step is not counted
 }
 
 void Simulation::team_barrier() const {
@@ -380,9 +388,10 @@ void Simulation::partition_threads() {
   }
 }
 
-template <bool kPredicted>
+template <bool kPredicted, bool kFinishFirst>
 void Simulation::own_particles(int thread, bool advance) {
   const size_t begin = part_[thread], end = part_[thread + 1];
+  if constexpr (kFinishFirst) add_spilled_forces(thread);
   const double half_dt = 0.5 * dt_, dt = dt_;
   // Rebuild once any particle may have moved half the skin: two particles approaching each other could
   // then have closed the whole skin. A particle's own wall candidates stay valid until it alone has
@@ -390,11 +399,20 @@ void Simulation::own_particles(int thread, bool advance) {
   const double trigger2 = 0.25 * skin_ * skin_, walls_valid2 = skin_ * skin_;
   const std::uint32_t all_walls = walls_.empty() ? 0 : ~std::uint32_t{0} >> (32 - walls_.size());
   const Vec3 g = setup_.gravity;
+  const Domain& domain = setup_.domain;
   const bool external = !external_.empty();
-  int rebuild = 0;
+  int rebuild = 0, left = 0, non_finite = 0;
   for (size_t i = begin; i < end; ++i) {
     if (advance) {
       const Vec3 dv = f_[i] * (half_dt * inv_mass_[i]), dw = torque_[i] * (half_dt * inv_inertia_[i]);
+      if constexpr (kFinishFirst) {  // the previous step's second half kick
+        v_[i] += dv;
+        w_[i] += dw;
+        if (!std::isfinite(norm2(v_[i]) + norm2(w_[i]))) {
+          non_finite = 1;  // the run stops; this particle keeps the state that went wrong
+          continue;
+        }
+      }
       v_[i] += dv;
       w_[i] += dw;
       x_[i] += v_[i] * dt;
@@ -403,7 +421,11 @@ void Simulation::own_particles(int thread, bool advance) {
         w_predicted_[i] = w_[i] + dw;
       }
     }
-    const double moved2 = norm2(x_[i] - x_at_build_[i]);
+    // NaN fails every comparison, so this also catches a non-finite position.
+    const Vec3& p = x_[i];
+    left |= (p.x >= domain.lo.x) & (p.x <= domain.hi.x) & (p.y >= domain.lo.y) & (p.y <= domain.hi.y) &
+                    (p.z >= domain.lo.z) & (p.z <= domain.hi.z) ? 0 : 1;
+    const double moved2 = norm2(p - x_at_build_[i]);
     rebuild |= moved2 > trigger2 ? 1 : 0;
     Vec3 force = g * mass_[i], torque{};
     if (external) force += external_[i];
@@ -413,6 +435,8 @@ void Simulation::own_particles(int thread, bool advance) {
     torque_[i] = torque;
   }
   thread_flag(thread, kRebuild) = rebuild;
+  thread_flag(thread, kLeft) = left;
+  if constexpr (kFinishFirst) thread_flag(thread, kNonFinite) = non_finite;
 }
 
 void Simulation::rebuild_list(const std::vector<int>* new_to_old) {
@@ -582,9 +606,9 @@ void Simulation::pair_forces(int thread) {
   }
 }
 
-void Simulation::finish_kick(int thread, bool kick) {
+void Simulation::add_spilled_forces(int thread) {
+  // The pair forces other threads put on this thread's particles (only threads before it reach them).
   const size_t begin = part_[thread], end = part_[thread + 1];
-  // The pair forces other threads put on these particles (only threads before this one reach them).
   for (int u = 0; u < thread; ++u) {
     const size_t base = part_[u + 1], lo = std::max(begin, base), hi = std::min(end, spill_end_[u]);
     Vec3* spill_force = spill_force_[u].data();
@@ -595,19 +619,19 @@ void Simulation::finish_kick(int thread, bool kick) {
       spill_force[k - base] = spill_torque[k - base] = Vec3{};
     }
   }
-  const Domain& domain = setup_.domain;
+}
+
+void Simulation::finish_kick(int thread, bool kick) {
+  const size_t begin = part_[thread], end = part_[thread + 1];
+  add_spilled_forces(thread);
   const double half_dt = kick ? 0.5 * dt_ : 0.0;
-  int suspicious = 0;
+  int non_finite = 0;
   for (size_t i = begin; i < end; ++i) {
     v_[i] += f_[i] * (half_dt * inv_mass_[i]);
     w_[i] += torque_[i] * (half_dt * inv_inertia_[i]);
-    // NaN fails every comparison, so one test covers both a non-finite state and leaving the domain.
-    const Vec3& p = x_[i];
-    const bool inside = p.x >= domain.lo.x && p.x <= domain.hi.x && p.y >= domain.lo.y && p.y <= domain.hi.y &&
-                        p.z >= domain.lo.z && p.z <= domain.hi.z;
-    suspicious |= inside && std::isfinite(norm2(v_[i]) + norm2(w_[i])) ? 0 : 1;
+    non_finite |= std::isfinite(norm2(v_[i]) + norm2(w_[i])) ? 0 : 1;
   }
-  thread_flag(thread, kSuspicious) = suspicious;
+  thread_flag(thread, kNonFinite) = non_finite;
 }
 
 void Simulation::rethrow_thread_errors() {

@@ -121,12 +121,14 @@ class Simulation {
   // The steps run inside one OpenMP team (or serially). Each thread owns a contiguous range of particles,
   // the same for every phase of a step (partition_threads); each phase is called by every thread.
   long team_steps(long steps);  // returns the steps completed; stops after a step that raised a flag
-  // Own particles: the first half kick and the drift (when advance), then the new step's force from gravity,
-  // the external force and the walls. Sets the thread's kRebuild flag.
-  template <bool kPredicted> void own_particles(int thread, bool advance);
+  // Own particles: (kFinishFirst) the previous step's second half kick, checked for non-finite values
+  // (kNonFinite); the first half kick and the drift (when advance), checked against the domain (kLeft);
+  // then the new step's force from gravity, the external force and the walls. Sets kRebuild.
+  template <bool kPredicted, bool kFinishFirst> void own_particles(int thread, bool advance = true);
   // The pairs of the thread's rows; forces on particles past its range go to its spill buffer.
   template <bool kPredicted> void pair_forces(int thread);
-  // Own particles: add the other threads' spill buffers, the second half kick (when kick); sets kSuspicious.
+  void add_spilled_forces(int thread);  // the other threads' spill buffers into its particles, cleared
+  // Own particles: the second half kick (when kick), checked for non-finite values (kNonFinite).
   void finish_kick(int thread, bool kick);
   template <bool kPredicted> void wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Vec3& torque);
   void rebuild_in_team(const std::vector<int>* new_to_old = nullptr);
@@ -165,7 +167,7 @@ class Simulation {
   std::vector<size_t> part_, spill_end_;
   std::vector<std::vector<Vec3>> spill_force_, spill_torque_;
   std::vector<std::exception_ptr> thread_error_;
-  static constexpr int kRebuild = 0, kSuspicious = 1, kFailed = 2;
+  static constexpr int kRebuild = 0, kLeft = 1, kNonFinite = 2, kFailed = 3;
   static constexpr int kFlagStride = 16;  // one cache line per thread's flags
   std::vector<int> thread_flags_;
   NeighborList neighbors_;
