@@ -583,9 +583,11 @@ void Simulation::pair_forces(int thread) {
         k.normal_velocity = k.normal_displacement_rate;
         k.tangential_velocity = k.tangential_displacement_rate;
       }
-      k.m_eff = 1.0 / (inv_mass_i + inv_mass_[j]);
+      // The effective mass is needed only by the damping window and by a new contact.
+      if (kPredicted) k.m_eff = 1.0 / (inv_mass_i + inv_mass_[j]);
       const bool first_step = !h.active;
       if (first_step) {
+        if (!kPredicted) k.m_eff = 1.0 / (inv_mass_i + inv_mass_[j]);
         ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], material_[j], temperature_[i],
                           temperature_[j], ri * rj / radsum, k.m_eff, false};
         start_contact(h, impact, thread);
