@@ -7,7 +7,7 @@ here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build_dir=${1:-"$here/build"}
 shift || true
 
-packages=(cmake g++ make pkg-config libopencv-dev libceres-dev libeigen3-dev libhdf5-dev
+packages=(cmake g++ make pkg-config libopencv-dev zlib1g-dev libceres-dev libeigen3-dev libhdf5-dev
           libgtest-dev libgmock-dev libcli11-dev nlohmann-json3-dev)
 missing=()
 for p in "${packages[@]}"; do

@@ -1,7 +1,7 @@
 // Tracking speed: frames/s of decoding alone and of the whole pipeline, on 1152x864 8-bit sequences as
 // BMP, uncompressed TIFF, PNG and MRAW (issue 3's targets: pipeline >= 0.9 of decode-only; >= 4000
 // frames/s for MRAW and BMP as a whole process; peak memory <= 200 MB for 4000 frames).
-//   bench_track_speed [--frames N] [--dir DIR] [--cor PATH_TO_COR]
+//   bench_track_speed [--frames N] [--dir DIR] [--cor PATH_TO_COR] [--formats bmp,tiff,png,mraw]
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -109,6 +109,7 @@ ProcessRun whole_process(const std::string& cor, const fs::path& source, size_t 
 
 int main(int argc, char** argv) {
   int frames = 2000;
+  std::string formats = "bmp,tiff,png,mraw";
   fs::path root = fs::temp_directory_path() / "cor_track_speed";
   std::string cor = (fs::path(argv[0]).parent_path() / "../../apps/cor/cor").string();
   for (int i = 1; i + 1 < argc; i += 2) {
@@ -116,6 +117,7 @@ int main(int argc, char** argv) {
     if (a == "--frames") frames = std::stoi(argv[i + 1]);
     if (a == "--dir") root = argv[i + 1];
     if (a == "--cor") cor = argv[i + 1];
+    if (a == "--formats") formats = argv[i + 1];
   }
   root /= std::to_string(frames);
   fs::path bmp = render_reference(root, frames);
@@ -127,6 +129,7 @@ int main(int argc, char** argv) {
   std::printf("| format | decode-only, 1 thread | decode-only, %u threads | pipeline (library) | ratio | "
               "whole process | peak RSS |\n|---|---|---|---|---|---|---|\n", cores);
   for (const std::string format : {"bmp", "tiff", "png", "mraw"}) {
+    if (("," + formats + ",").find("," + format + ",") == std::string::npos) continue;
     fs::path source_path = format == "mraw" ? root / "mraw" / "drop.cih" : root / format;
     auto source = open_source(source_path);
     double one = decode_only(*source, 1), all = decode_only(*source, static_cast<int>(cores));

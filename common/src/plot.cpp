@@ -7,7 +7,7 @@
 
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
-#include "cor/common/image_io.hpp"
+#include "cor/common/png.hpp"
 #include "cor/common/strings.hpp"
 
 namespace cor {
@@ -193,9 +193,7 @@ void Plot::save_png(const std::filesystem::path& path, int width, int height) co
     legend_y += 20;
   }
 
-  write_atomic_with(path, [&](const std::filesystem::path& tmp) {
-    if (!image_io::write(tmp, img)) throw Error("PNG encoder failed");
-  });
+  write_file_atomic(path, encode_png(img));
 }
 
 }  // namespace cor

@@ -8,6 +8,7 @@
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
 #include "cor/common/image_io.hpp"
+#include "cor/common/png.hpp"
 #include "cor/common/strings.hpp"
 #include "temp_path.hpp"
 
@@ -75,4 +76,18 @@ TEST(ImageIo, PluginRoundTripsSixteenBitPng) {
   cor::write_file_atomic(dir / "not.png", "text");
   EXPECT_TRUE(cor::image_io::read(dir / "not.png", cv::IMREAD_ANYDEPTH).empty());
   fs::remove_all(dir);
+}
+
+// Reference: OpenCV's PNG decoder (libpng) reads what our encoder writes back to the same pixels, for
+// grey, BGR and BGRA images of odd sizes with random content (the worst case for the Up filter).
+TEST(Png, OpenCvDecodesOurPngToTheSamePixels) {
+  for (int channels : {1, 3, 4}) {
+    cv::Mat image(13, 29, CV_8UC(channels));
+    cv::randu(image, 0, 256);
+    const std::string png = cor::encode_png(image);
+    const std::vector<uchar> bytes(png.begin(), png.end());
+    cv::Mat back = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
+    ASSERT_EQ(back.type(), image.type()) << channels << " channels";
+    EXPECT_EQ(cv::norm(image, back, cv::NORM_INF), 0.0) << channels << " channels";
+  }
 }

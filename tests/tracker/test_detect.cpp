@@ -4,9 +4,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
+#include "cor/tracker/components.hpp"
 #include "cor/tracker/detect.hpp"
 
 using namespace cor::tracker;
@@ -118,4 +120,42 @@ TEST(Detect, WindowSearchMatchesFullSearch) {
   EXPECT_NEAR(windowed.y_px, full.y_px, 0.02);
   Detection cut = det.detect(frame, cv::Rect(100, 60, 50, 50));
   EXPECT_TRUE(cut.cut_by_window);
+}
+
+// Reference: OpenCV's cv::connectedComponentsWithStats (8-connectivity). On random images of several
+// densities (many touching, diagonal and nested shapes) both give the same partition of the pixels, with
+// the same area and bounding box for each component, and ours numbers them in raster order.
+TEST(Components, SamePartitionAsOpenCv) {
+  std::mt19937 rng(7);
+  for (double density : {0.1, 0.4, 0.6, 0.9}) {
+    for (int trial = 0; trial < 5; ++trial) {
+      cv::Mat binary(37 + trial, 53 - trial, CV_8U);
+      std::bernoulli_distribution on(density);
+      for (int y = 0; y < binary.rows; ++y)
+        for (int x = 0; x < binary.cols; ++x) binary.at<uchar>(y, x) = on(rng) ? 255 : 0;
+      cv::Mat labels, stats, centroids;
+      const int n = cv::connectedComponentsWithStats(binary, labels, stats, centroids, 8, CV_32S);
+      const Components ours = label_components(binary);
+      ASSERT_EQ(static_cast<int>(ours.items.size()), n - 1) << "density " << density;
+      std::map<int, int> to_theirs;
+      int first_seen = 0;
+      for (int y = 0; y < binary.rows; ++y)
+        for (int x = 0; x < binary.cols; ++x) {
+          const int a = ours.labels.at<int>(y, x), b = labels.at<int>(y, x);
+          ASSERT_EQ(a == 0, b == 0);
+          if (!a) continue;
+          if (a > first_seen) {
+            ASSERT_EQ(a, ++first_seen) << "raster order";
+          }
+          auto [it, inserted] = to_theirs.emplace(a, b);
+          ASSERT_EQ(it->second, b) << "one of ours spans two of OpenCV's at " << x << "," << y;
+        }
+      for (const auto& [a, b] : to_theirs) {
+        const Component& c = ours.items[a - 1];
+        EXPECT_EQ(c.area, stats.at<int>(b, cv::CC_STAT_AREA));
+        EXPECT_EQ(c.box, cv::Rect(stats.at<int>(b, cv::CC_STAT_LEFT), stats.at<int>(b, cv::CC_STAT_TOP),
+                                  stats.at<int>(b, cv::CC_STAT_WIDTH), stats.at<int>(b, cv::CC_STAT_HEIGHT)));
+      }
+    }
+  }
 }

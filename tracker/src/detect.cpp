@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "cor/common/error.hpp"
+#include "cor/tracker/components.hpp"
 
 namespace cor::tracker {
 
@@ -115,11 +116,15 @@ void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool 
     cv::Mat eroded, dilated;
     cv::erode(filled, eroded, cv::Mat());
     cv::dilate(filled, dilated, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
+    // The particle's contrast: the median over (at most ~400 of) its interior pixels.
     std::vector<float> interior;
     cv::Mat d_outer = diff(outer);
+    const int every = std::max(1, static_cast<int>(blob.area / 400));
+    int seen = 0;
     for (int y = 0; y < outer.height; ++y)
       for (int x = 0; x < outer.width; ++x)
-        if (eroded.at<uchar>(y, x) && !holes.at<uchar>(y, x)) interior.push_back(d_outer.at<float>(y, x));
+        if (eroded.at<uchar>(y, x) && !holes.at<uchar>(y, x) && seen++ % every == 0)
+          interior.push_back(d_outer.at<float>(y, x));
     double contrast = std::max(1e-3, median_of(interior));
     d_outer.convertTo(weights, CV_64F, 1.0 / contrast);
     cv::min(weights, 1.0, weights);
@@ -167,10 +172,6 @@ Detector::Detector(cv::Mat background, DetectOptions options, double full_scale)
     throw UsageError("--plate-y " + std::to_string(*plate_y_) + " is outside the image (0.." +
                      std::to_string(background_.rows) + ")");
   background_level_ = otsu_level(background_);
-  // Eight rows spread over the view above the plate (where the light field is the reference's).
-  const int lit_rows = plate_y_ ? static_cast<int>(*plate_y_) : background_.rows;
-  const int count = std::min(8, lit_rows);
-  for (int k = 0; k < count; ++k) gain_rows_.push_back((2 * k + 1) * lit_rows / (2 * count));
 }
 
 cv::Mat Detector::region_as_float(const cv::Mat& frame, const cv::Rect& region) const {
@@ -197,19 +198,24 @@ void gain_samples(const cv::Mat& frame, const cv::Mat& background, const std::ve
 }
 }  // namespace
 
-double Detector::light_gain(const cv::Mat& frame) const {
+double Detector::light_gain(const cv::Mat& frame, const cv::Rect& region) const {
   if (!options_.compensate_flicker || options_.mode == DetectionMode::thesis) return 1.0;
+  // Whole rows of the search region, which is all that a windowed search reads: eight rows spread over
+  // it, across the full width of the view, where the particle is a few percent of the pixels.
+  std::vector<int> rows;
+  const int count = std::min(8, region.height);
+  for (int k = 0; k < count; ++k) rows.push_back(region.y + (2 * k + 1) * region.height / (2 * count));
   std::vector<float> ratios;
   ratios.reserve(500);
   switch (frame.depth()) {
     case CV_32F:
-      gain_samples<float>(frame, background_, gain_rows_, 1.0, ratios);
+      gain_samples<float>(frame, background_, rows, 1.0, ratios);
       break;
     case CV_16U:
-      gain_samples<uint16_t>(frame, background_, gain_rows_, to_grey_units_, ratios);
+      gain_samples<uint16_t>(frame, background_, rows, to_grey_units_, ratios);
       break;
     default:
-      gain_samples<uchar>(frame, background_, gain_rows_, to_grey_units_, ratios);
+      gain_samples<uchar>(frame, background_, rows, to_grey_units_, ratios);
   }
   double gain = median_of(ratios);
   return gain > 0.2 && gain < 5 ? gain : 1.0;
@@ -227,10 +233,7 @@ std::vector<cv::Range> Detector::rows_needed(const std::optional<cv::Rect>& wind
   const cv::Rect region = search_region(window);
   // The thesis mode thresholds the whole frame (Otsu), so it needs every row.
   if (!window || options_.mode == DetectionMode::thesis) return {cv::Range(0, background_.rows)};
-  std::vector<cv::Range> rows = {cv::Range(region.y, region.y + region.height)};
-  if (options_.compensate_flicker)
-    for (int y : gain_rows_) rows.emplace_back(y, y + 1);
-  return rows;
+  return {cv::Range(region.y, region.y + region.height)};
 }
 
 namespace {
@@ -249,7 +252,7 @@ cv::Mat scaled_absdiff(const cv::Mat& frame, const cv::Mat& background, const cv
 }  // namespace
 
 cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region) const {
-  const double gain = light_gain(frame);
+  const double gain = light_gain(frame, region);
   switch (frame.depth()) {
     case CV_32F:
       return scaled_absdiff<float>(frame, background_, region, static_cast<float>(1.0 / gain));
@@ -302,14 +305,12 @@ Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& 
     d.threshold = threshold_for(diff);
     binary = diff > d.threshold;
   }
-  cv::Mat labels, stats, centroids;
-  int n = cv::connectedComponentsWithStats(binary, labels, stats, centroids, 8, CV_32S);
+  const Components components = label_components(binary);
   std::vector<Blob> blobs;
-  for (int l = 1; l < n; ++l) {
-    if (stats.at<int>(l, cv::CC_STAT_AREA) < options_.min_area_px) continue;
-    cv::Rect box(stats.at<int>(l, cv::CC_STAT_LEFT), stats.at<int>(l, cv::CC_STAT_TOP),
-                 stats.at<int>(l, cv::CC_STAT_WIDTH), stats.at<int>(l, cv::CC_STAT_HEIGHT));
-    Blob blob = describe_blob(labels, l, box, options_.fill_holes && !thesis);
+  for (size_t k = 0; k < components.items.size(); ++k) {
+    const Component& c = components.items[k];
+    if (c.area < options_.min_area_px) continue;
+    Blob blob = describe_blob(components.labels, static_cast<int>(k + 1), c.box, options_.fill_holes && !thesis);
     if (thesis || blob.circularity >= options_.min_circularity) blobs.push_back(std::move(blob));
   }
   if (blobs.empty()) {

@@ -110,6 +110,7 @@ class FramePrefetcher {
 
 // Per-pixel median of a stack by Batcher's odd-even merge sort applied to whole images: each
 // compare-exchange is a vectorised min/max over all pixels, some 30x faster than sorting pixel by pixel.
+// The stack's images are overwritten.
 cv::Mat per_pixel_median(std::vector<cv::Mat> stack) {
   const size_t n = stack.size();
   cv::Mat low;
@@ -128,21 +129,36 @@ cv::Mat per_pixel_median(std::vector<cv::Mat> stack) {
 }
 
 // The per-pixel median of frames spread over the sequence, computed on the raw pixels (a 25-frame
-// stack of 1152x864 8-bit frames is 25 MB, not the 100 MB it would be in float).
+// stack of 1152x864 8-bit frames is 25 MB, not the 100 MB it would be in float). Frames are read, and
+// bands of rows sorted, in parallel.
 cv::Mat median_background(const FrameSource& source, int count) {
   const size_t n = std::min<size_t>(std::max(3, count), source.size());
-  std::vector<cv::Mat> stack;
-  for (size_t k = 0; k < n; ++k) {
-    size_t i = n > 1 ? k * (source.size() - 1) / (n - 1) : 0;
-    try {
-      stack.push_back(source.read(i));
-    } catch (const Error&) {
-      continue;  // an unreadable frame is reported when it is tracked
+  std::vector<cv::Mat> read(n);
+  cv::parallel_for_(cv::Range(0, static_cast<int>(n)), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      const size_t i = n > 1 ? static_cast<size_t>(k) * (source.size() - 1) / (n - 1) : 0;
+      try {
+        read[k] = source.read(i);
+      } catch (const Error&) {
+        // an unreadable frame is reported when it is tracked
+      }
     }
-    if (stack.back().size() != stack.front().size() || stack.back().type() != stack.front().type()) stack.pop_back();
-  }
+  });
+  std::vector<cv::Mat> stack;
+  for (cv::Mat& frame : read)
+    if (!frame.empty() && (stack.empty() || (frame.size() == stack.front().size() && frame.type() == stack.front().type())))
+      stack.push_back(std::move(frame));
   if (stack.empty()) throw Error(source.description() + ": no readable frame for the median background");
-  cv::Mat median = per_pixel_median(std::move(stack));
+  cv::Mat median(stack.front().size(), stack.front().type());
+  const int rows = median.rows, bands = std::max(1, std::min(rows, 2 * cv::getNumberOfCPUs()));
+  cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
+    for (int b = range.start; b < range.end; ++b) {
+      const cv::Range band(b * rows / bands, (b + 1) * rows / bands);
+      std::vector<cv::Mat> rows_of_stack;
+      for (const cv::Mat& frame : stack) rows_of_stack.push_back(frame.rowRange(band));
+      per_pixel_median(std::move(rows_of_stack)).copyTo(median.rowRange(band));
+    }
+  });
   return to_float_grey(median, source.full_scale());
 }
 
@@ -209,7 +225,8 @@ cv::Mat build_background(const FrameSource& source, const TrackOptions& options,
 }
 
 // The window to search in the next frame: around the position extrapolated from the last two
-// detections, wide enough for a reversal at a bounce.
+// detections, wide enough for a reversal at a bounce; after a single detection, around it, two
+// diameters wider on each side (a drop moves far less than that between frames).
 struct WindowPredictor {
   std::optional<Detection> last, before_last;
 
@@ -219,13 +236,19 @@ struct WindowPredictor {
     last = d;
   }
   std::optional<std::pair<cv::Rect, cv::Point2d>> predict(double t, double fps) const {
-    if (!last || !before_last) return std::nullopt;
-    double dt_prev = last->t_s - before_last->t_s, dt = t - last->t_s;
-    if (dt_prev <= 0 || dt > 3.0 / fps) return std::nullopt;
-    double vx = (last->x_px - before_last->x_px) / dt_prev, vy = (last->y_px - before_last->y_px) / dt_prev;
+    if (!last) return std::nullopt;
+    const double dt = t - last->t_s;
+    if (dt > 3.0 / fps) return std::nullopt;
+    double vx = 0, vy = 0, margin = 12;
+    if (before_last && last->t_s > before_last->t_s) {
+      const double dt_prev = last->t_s - before_last->t_s;
+      vx = (last->x_px - before_last->x_px) / dt_prev, vy = (last->y_px - before_last->y_px) / dt_prev;
+    } else {
+      margin += 2 * last->diameter_px;
+    }
     cv::Point2d centre(last->x_px + vx * dt, last->y_px + vy * dt);
-    double half_w = 0.6 * last->diameter_px + 2 * std::abs(vx) * dt + 12;
-    double half_h = (last->bottom_px - last->y_px) + 2 * std::abs(vy) * dt + 12;
+    double half_w = 0.6 * last->diameter_px + 2 * std::abs(vx) * dt + margin;
+    double half_h = (last->bottom_px - last->y_px) + 2 * std::abs(vy) * dt + margin;
     cv::Rect box(static_cast<int>(centre.x - half_w), static_cast<int>(centre.y - half_h),
                  static_cast<int>(2 * half_w), static_cast<int>(2 * half_h));
     return std::make_pair(box, centre);
@@ -433,7 +456,7 @@ size_t track_run(const Detector& detector, FrameReader& reader, const FrameSourc
 // one worker per thread. The runs do not depend on the thread count, so neither do the results.
 TrackedFrames track_frames(const FrameSource& source, const Detector& detector, const TrackOptions& options,
                            double fps) {
-  constexpr size_t kRunFrames = 256;
+  constexpr size_t kRunFrames = 512;
   const size_t n = source.size();
   TrackedFrames out;
   out.detections.resize(n);

@@ -69,8 +69,8 @@ class Detector {
   // `window`: search only there (empty: the whole frame). `predicted`: prefer the blob nearest to it.
   Detection detect(const cv::Mat& frame, const std::optional<cv::Rect>& window = std::nullopt,
                    const std::optional<cv::Point2d>& predicted = std::nullopt) const;
-  // The rows detect() reads for a search in `window` (empty: the whole frame): the window's and the few
-  // rows that sample the light gain. A source may decode only these (FrameSource::read_rows).
+  // The rows detect() reads for a search in `window` (empty: the whole frame): the window's rows, whole
+  // (the light gain is sampled across them). A source may decode only these (FrameSource::read_rows).
   std::vector<cv::Range> rows_needed(const std::optional<cv::Rect>& window) const;
   std::optional<double> plate_y() const { return plate_y_; }
   const cv::Mat& background() const { return background_; }
@@ -78,7 +78,7 @@ class Detector {
  private:
   cv::Rect search_region(const std::optional<cv::Rect>& window) const;
   cv::Mat region_as_float(const cv::Mat& frame, const cv::Rect& region) const;
-  double light_gain(const cv::Mat& frame) const;
+  double light_gain(const cv::Mat& frame, const cv::Rect& region) const;
   cv::Mat difference(const cv::Mat& frame, const cv::Rect& region) const;
   double threshold_for(const cv::Mat& diff) const;
   cv::Mat binary_thesis(const cv::Mat& frame, const cv::Rect& region) const;
@@ -88,7 +88,6 @@ class Detector {
   std::optional<double> plate_y_;
   double background_level_ = 0;  // Otsu level of the reference, for the thesis mode
   double to_grey_units_ = 1.0;    // 255 / full scale of raw frames
-  std::vector<int> gain_rows_;    // rows above the plate whose pixels sample the light gain
 };
 
 }  // namespace cor::tracker
