@@ -176,7 +176,8 @@ struct Fluidization {
   double seconds = 0;
 };
 
-Fluidization fluidize(const BedShape& shape, const DragModel& drag) {
+// packed_s: duration of each packed-bed run; fluidized_s: of the 1.5 U_mf run (0: skipped).
+Fluidization fluidize(const BedShape& shape, const DragModel& drag, double packed_s = 0.12, double fluidized_s = 0.3) {
   const auto start = std::chrono::steady_clock::now();
   const GasProperties air;
   const double rho_g = air.density_kg_m3(), mu = air.viscosity_Pa_s;
@@ -195,9 +196,9 @@ Fluidization fluidize(const BedShape& shape, const DragModel& drag) {
   f.interior_solid_fraction = interior_solid_fraction(shape, settled, bed_height, 2 * kDiameter);
   f.umf_drag_law = drag_law_umf(drag, 1 - f.solid_fraction, kDiameter, kDensity, rho_g, mu);
   // A packed bed's gas is steady within milliseconds (0.12 s is ample); fluidizing takes ~0.1-0.2 s.
-  f.low = run_bed(shape, settled, drag, 0.5 * f.umf_drag_law, 0.12);
-  f.mid = run_bed(shape, settled, drag, 0.8 * f.umf_drag_law, 0.12);
-  f.high = run_bed(shape, settled, drag, 1.5 * f.umf_drag_law, 0.3);
+  f.low = run_bed(shape, settled, drag, 0.5 * f.umf_drag_law, packed_s);
+  f.mid = run_bed(shape, settled, drag, 0.8 * f.umf_drag_law, packed_s);
+  if (fluidized_s > 0) f.high = run_bed(shape, settled, drag, 1.5 * f.umf_drag_law, fluidized_s);
   f.umf_simulated =
       fixed_bed_crossing(0.5 * f.umf_drag_law, f.low.dp_over_weight, 0.8 * f.umf_drag_law, f.mid.dp_over_weight);
   f.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -229,7 +230,22 @@ TEST(Coupled, SmallBedFluidizesAtWenYuMinimumFluidizationVelocity) {
   EXPECT_GT(f.high.expansion, 1.02);
 }
 
-// The study behind the tolerance above (minutes; run with --gtest_also_run_disabled_tests
+// The criterion against the Wen-Yu *correlation* (within 15%) needs a bed that packs like the beds
+// the correlation was fitted to: the 12 x 6 d box above is 25% wall layer by volume (mean solid fraction
+// 0.575 against 0.640 in its interior) and fluidizes at +20%. A 24 x 12 d box, 18 layers deep (0.589), does
+// at +5%. The packed branch alone gives the crossing (the gas of a packed bed is steady within
+// milliseconds: 0.08 s runs); the fluidized point is the test above.
+TEST(Coupled, WideBedFluidizesAtTheWenYuCorrelationsVelocity) {
+#ifdef COR_TEST_SANITIZED
+  GTEST_SKIP() << "3240 particles: minutes under the sanitizers; the 252-particle bed above runs there";
+#endif
+  const Fluidization f = fluidize(BedShape{16, 8, 18}, WenYuDrag{}, 0.08, 0);
+  EXPECT_NEAR(f.umf_simulated / f.umf_correlation, 1.0, 0.15);
+  EXPECT_LT(f.mid.dp_over_weight, 0.85);  // still packed at 0.8 U_mf
+  EXPECT_GT(f.solid_fraction, 0.585);     // packs denser than the narrow box
+}
+
+// The study behind the tolerances above (minutes; run with --gtest_also_run_disabled_tests
 // --gtest_filter='*UmfAgainstBoxWidth*'): wider boxes pack denser, and with the Ergun-based Gidaspow
 // drag the packed branch is the one the Wen-Yu correlation was fitted to.
 TEST(Coupled, DISABLED_UmfAgainstBoxWidth) {
