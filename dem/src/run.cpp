@@ -56,9 +56,10 @@ class Outputs {
   std::vector<SnapshotIndexEntry> snapshots_;
 };
 
-// With threads "auto", a run probes now and then whether all threads or one are faster and uses the
-// faster: on a 2-core machine shared with other work every barrier of a 2-thread step can wait for a
-// descheduled partner, and then one thread is several times faster than two.
+// With threads "auto", a run probes now and then (every 2000 steps, up to every 8000 while the choice
+// stays the same) whether all threads or one are faster over 200 steps and uses the faster: on a 2-core
+// machine shared with other work every barrier of a 2-thread step can wait for a descheduled partner,
+// and then one thread is several times faster than two.
 class ThreadChooser {
  public:
   ThreadChooser(Simulation& sim, bool enabled) : sim_(sim), enabled_(enabled && sim.max_threads() > 1) {}
@@ -69,33 +70,45 @@ class ThreadChooser {
     if (phase == 0) {
       sim_.set_active_threads(sim_.max_threads());
       start_ = Clock::now();
+    } else if (phase > 0 && phase < kProbe) {
+      // All threads are being timed: give up as soon as they cannot win any more (under load a 2-thread
+      // step can be 10x slower, and a whole probe would cost more than it can ever gain).
+      if (one_s_ > 0 && seconds_since(start_) > kRequiredGain * one_s_) return decide(step, false);
     } else if (phase == kProbe) {
       many_s_ = seconds_since(start_);
       sim_.set_active_threads(1);
       start_ = Clock::now();
     } else if (phase == 2 * kProbe) {
-      const double one_s = seconds_since(start_);
+      one_s_ = seconds_since(start_);
       // Asymmetric on purpose: a wrong "all threads" under load costs up to 10x, a wrong "one" at most 2x.
-      const bool many = many_s_ < kRequiredGain * one_s;
-      // The same choice again: probe less often (each probe runs the slower way for kProbe steps).
-      window_ = many == many_ ? std::min(2 * window_, kMaxWindow) : kMinWindow;
-      many_ = many;
-      sim_.set_active_threads(many ? sim_.max_threads() : 1);
-      probe_start_ += window_;
+      return decide(step, many_s_ < kRequiredGain * one_s_);
     }
-    const long next = step - probe_start_;  // < 0 before the next probe, else within one
-    return next < 0 ? -next : next < kProbe ? kProbe - next : 2 * kProbe - next;
+    return until_next(step);
   }
 
  private:
-  static constexpr long kMinWindow = 2000, kMaxWindow = 8000, kProbe = 200;
+  long decide(long step, bool many) {
+    // The same choice again: probe less often (each probe runs the slower way for a while).
+    window_ = many == many_ ? std::min(2 * window_, kMaxWindow) : kMinWindow;
+    many_ = many;
+    sim_.set_active_threads(many ? sim_.max_threads() : 1);
+    probe_start_ += window_;
+    return until_next(step);
+  }
+  long until_next(long step) const {
+    const long next = step - probe_start_;  // < 0 before the next probe, else within one
+    if (next < 0) return -next;
+    return next < kProbe ? std::min(kSlice - next % kSlice, kProbe - next) : 2 * kProbe - next;
+  }
+
+  static constexpr long kMinWindow = 2000, kMaxWindow = 8000, kProbe = 200, kSlice = 25;
   static constexpr double kRequiredGain = 0.8;
   Simulation& sim_;
   bool enabled_;
   long probe_start_ = 0, window_ = kMinWindow;
   bool many_ = false;
   Clock::time_point start_;
-  double many_s_ = 0;
+  double many_s_ = 0, one_s_ = 0;  // the last probes' times (0: none yet)
 };
 
 nlohmann::json summary_of(const Case& c, const Simulation& sim, double wall_s, double setup_s, long steps_done) {
