@@ -34,47 +34,50 @@ class Equivalences {
 
 Components label_components(const cv::Mat& binary) {
   if (binary.type() != CV_8U) throw Error("internal: label_components needs a CV_8U image");
+  // Runs of foreground pixels, row by row: a particle is a few dozen runs, not thousands of pixels.
+  struct Run {
+    int y, x0, x1;  // pixels [x0, x1) of row y
+    int label;
+  };
+  std::vector<Run> runs;
+  Equivalences eq;
+  size_t previous_row_begin = 0, previous_row_end = 0;
+  for (int y = 0; y < binary.rows; ++y) {
+    const uchar* in = binary.ptr<uchar>(y);
+    const size_t row_begin = runs.size();
+    size_t above = previous_row_begin;
+    for (int x = 0; x < binary.cols;) {
+      if (!in[x]) {
+        ++x;
+        continue;
+      }
+      const int x0 = x;
+      while (x < binary.cols && in[x]) ++x;
+      // 8-connected to every run of the row above that overlaps [x0 - 1, x + 1).
+      int label = 0;
+      while (above < previous_row_end && runs[above].x1 < x0) ++above;
+      for (size_t k = above; k < previous_row_end && runs[k].x0 <= x; ++k)
+        label = label ? eq.unite(label, runs[k].label) : runs[k].label;
+      runs.push_back({y, x0, x, label ? label : eq.make()});
+    }
+    previous_row_begin = row_begin, previous_row_end = runs.size();
+  }
+  // Final labels in raster order of each component's first run (as OpenCV numbers them), areas, boxes.
   Components out;
   out.labels = cv::Mat::zeros(binary.size(), CV_32S);
-  Equivalences eq;
-  const int rows = binary.rows, cols = binary.cols;
-  // First pass: a provisional label per pixel from its already-seen neighbours (W, NW, N, NE).
-  for (int y = 0; y < rows; ++y) {
-    const uchar* in = binary.ptr<uchar>(y);
-    int* label = out.labels.ptr<int>(y);
-    const int* above = y > 0 ? out.labels.ptr<int>(y - 1) : nullptr;
-    for (int x = 0; x < cols; ++x) {
-      if (!in[x]) continue;
-      int l = x > 0 ? label[x - 1] : 0;
-      if (above) {
-        for (int dx = -1; dx <= 1; ++dx) {
-          const int xx = x + dx;
-          if (xx < 0 || xx >= cols || !above[xx]) continue;
-          l = l ? eq.unite(l, above[xx]) : above[xx];
-        }
-      }
-      label[x] = l ? l : eq.make();
-    }
-  }
-  // Second pass: final labels numbered in order of first appearance, with areas and boxes.
   std::vector<int> final_label(eq.size(), 0);
-  for (int y = 0; y < rows; ++y) {
-    int* label = out.labels.ptr<int>(y);
-    for (int x = 0; x < cols; ++x) {
-      if (!label[x]) continue;
-      const int root = eq.root(label[x]);
-      if (!final_label[root]) {
-        out.items.push_back({0, cv::Rect(x, y, 0, 0)});
-        final_label[root] = static_cast<int>(out.items.size());
-      }
-      const int k = final_label[root];
-      label[x] = k;
-      Component& c = out.items[k - 1];
-      ++c.area;
-      const int x0 = std::min(c.box.x, x), y0 = std::min(c.box.y, y);
-      const int x1 = std::max(c.box.x + c.box.width, x + 1), y1 = std::max(c.box.y + c.box.height, y + 1);
-      c.box = cv::Rect(x0, y0, x1 - x0, y1 - y0);
+  for (const Run& run : runs) {
+    const int root = eq.root(run.label);
+    if (!final_label[root]) {
+      out.items.push_back({0, cv::Rect(run.x0, run.y, 0, 0)});
+      final_label[root] = static_cast<int>(out.items.size());
     }
+    const int k = final_label[root];
+    std::fill(out.labels.ptr<int>(run.y) + run.x0, out.labels.ptr<int>(run.y) + run.x1, k);
+    Component& c = out.items[k - 1];
+    c.area += run.x1 - run.x0;
+    const int x0 = std::min(c.box.x, run.x0), x1 = std::max(c.box.x + c.box.width, run.x1);
+    c.box = cv::Rect(x0, c.box.y, x1 - x0, run.y + 1 - c.box.y);
   }
   return out;
 }

@@ -77,6 +77,9 @@ FolderSource::FolderSource(const fs::path& folder) : folder_(folder) {
 
   cv::Mat first = read(0);
   full_scale_ = first.depth() == CV_16U ? 65535.0 : 255.0;
+  cv::Mat probe;
+  const cv::Range top(0, 1);
+  grey_bmp_ = read_grey_bmp_rows(files_[0], std::span(&top, 1), probe).has_value();
 }
 
 bool FrameSource::read_rows(size_t i, std::span<const cv::Range>, cv::Mat& frame) const {

@@ -128,35 +128,57 @@ cv::Mat per_pixel_median(std::vector<cv::Mat> stack) {
   return stack[n / 2];
 }
 
-// The per-pixel median of frames spread over the sequence, computed on the raw pixels (a 25-frame
-// stack of 1152x864 8-bit frames is 25 MB, not the 100 MB it would be in float). Frames are read, and
-// bands of rows sorted, in parallel.
+// The per-pixel median of frames spread over the sequence, computed on the raw pixels in bands of rows,
+// two bands at a time in parallel. A source that reads part of a frame is read band by band, so that
+// the stack in memory is a band of each frame (under 1 MB), not the frames (25 MB for 25 frames of
+// 1152x864: first-touching that much memory costs more than the sorting); others are read whole.
 cv::Mat median_background(const FrameSource& source, int count) {
   const size_t n = std::min<size_t>(std::max(3, count), source.size());
-  std::vector<cv::Mat> read(n);
-  cv::parallel_for_(cv::Range(0, static_cast<int>(n)), [&](const cv::Range& range) {
-    for (int k = range.start; k < range.end; ++k) {
-      const size_t i = n > 1 ? static_cast<size_t>(k) * (source.size() - 1) / (n - 1) : 0;
-      try {
-        read[k] = source.read(i);
-      } catch (const Error&) {
-        // an unreadable frame is reported when it is tracked
-      }
+  std::vector<size_t> indices;
+  for (size_t k = 0; k < n; ++k) indices.push_back(n > 1 ? k * (source.size() - 1) / (n - 1) : 0);
+  std::vector<cv::Mat> whole;  // the frames, when they are read whole
+  cv::Mat first;
+  for (size_t k = 0; k < n && first.empty(); ++k) {
+    try {
+      first = source.read(indices[k]);
+    } catch (const Error&) {
+      // an unreadable frame is reported when it is tracked
     }
-  });
-  std::vector<cv::Mat> stack;
-  for (cv::Mat& frame : read)
-    if (!frame.empty() && (stack.empty() || (frame.size() == stack.front().size() && frame.type() == stack.front().type())))
-      stack.push_back(std::move(frame));
-  if (stack.empty()) throw Error(source.description() + ": no readable frame for the median background");
-  cv::Mat median(stack.front().size(), stack.front().type());
-  const int rows = median.rows, bands = std::max(1, std::min(rows, 2 * cv::getNumberOfCPUs()));
+  }
+  if (first.empty()) throw Error(source.description() + ": no readable frame for the median background");
+  const bool by_band = source.reads_part_of_frames();
+  if (!by_band) {
+    whole.resize(n);
+    cv::parallel_for_(cv::Range(0, static_cast<int>(n)), [&](const cv::Range& range) {
+      for (int k = range.start; k < range.end; ++k) {
+        try {
+          whole[k] = source.read(indices[k]);
+        } catch (const Error&) {
+        }
+      }
+    });
+  }
+  cv::Mat median(first.size(), first.type());
+  const int rows = median.rows, band_rows = by_band ? 32 : (rows + 1) / 2;
+  const int bands = (rows + band_rows - 1) / band_rows;
   cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
+    cv::Mat scratch;  // one frame buffer per worker, of which only the band's rows are ever written
     for (int b = range.start; b < range.end; ++b) {
-      const cv::Range band(b * rows / bands, (b + 1) * rows / bands);
-      std::vector<cv::Mat> rows_of_stack;
-      for (const cv::Mat& frame : stack) rows_of_stack.push_back(frame.rowRange(band));
-      per_pixel_median(std::move(rows_of_stack)).copyTo(median.rowRange(band));
+      const cv::Range band(b * band_rows, std::min(rows, (b + 1) * band_rows));
+      std::vector<cv::Mat> stack;
+      for (size_t k = 0; k < n; ++k) {
+        try {
+          const cv::Mat* frame = &whole[k];
+          if (by_band) {
+            source.read_rows(indices[k], std::span(&band, 1), scratch);
+            frame = &scratch;
+          }
+          if (frame->size() == median.size() && frame->type() == median.type())
+            stack.push_back(frame->rowRange(band).clone());
+        } catch (const Error&) {
+        }
+      }
+      per_pixel_median(std::move(stack)).copyTo(median.rowRange(band));
     }
   });
   return to_float_grey(median, source.full_scale());

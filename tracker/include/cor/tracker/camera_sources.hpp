@@ -58,6 +58,7 @@ class MrawSource : public FrameSource {
   }
   cv::Mat read(size_t i) const override;
   bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const override;
+  bool reads_part_of_frames() const override { return true; }
   double full_scale() const override { return header_.full_scale(); }
   std::optional<double> fps() const override { return header_.record_rate_fps; }
   std::string describe(size_t i) const override;

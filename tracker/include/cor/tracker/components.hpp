@@ -2,7 +2,7 @@
 // 8-connected components of a binary image, with each one's area and bounding box: what
 // cv::connectedComponentsWithStats gives, for the small search windows the tracker labels thousands of
 // times a second. OpenCV's block-based and parallel algorithms spend 30-50 us setting up on a 90x80
-// window; this two-pass union-find labels it in a few.
+// window; labelling runs of pixels with a union-find takes a few.
 #include <opencv2/core.hpp>
 #include <vector>
 

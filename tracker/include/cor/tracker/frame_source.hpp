@@ -25,6 +25,8 @@ class FrameSource {
   // Returns whether the whole frame was decoded. Tracking reads a search window's rows this way, a
   // tenth of the frame, without copying or faulting in the rest. The default decodes the whole frame.
   virtual bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const;
+  // Whether read_rows() decodes only the rows asked for (so that reading a frame band by band is cheap).
+  virtual bool reads_part_of_frames() const { return false; }
   // Whether frames are read at the same cost in any order (false for streams such as video, which
   // decode forward: the tracker then reads them in order).
   virtual bool random_access() const { return true; }
@@ -46,6 +48,7 @@ class FolderSource : public FrameSource {
   long frame_number(size_t i) const override { return numbers_[i]; }
   cv::Mat read(size_t i) const override;
   bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const override;
+  bool reads_part_of_frames() const override { return grey_bmp_; }
   double full_scale() const override { return full_scale_; }
   std::string describe(size_t i) const override { return files_[i].string(); }
   std::string description() const override { return "folder " + folder_.string(); }
@@ -55,6 +58,7 @@ class FolderSource : public FrameSource {
   std::vector<std::filesystem::path> files_;
   std::vector<long> numbers_;
   double full_scale_ = 255;
+  bool grey_bmp_ = false;  // the first frame is an 8-bit grey BMP, which is read row by row
 };
 
 // Converts a decoded frame to single-channel (colour frames are averaged to grey).
