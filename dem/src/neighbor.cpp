@@ -1,6 +1,7 @@
 #include "cor/dem/neighbor.hpp"
 
 #include <algorithm>
+#include <functional>
 #include <cmath>
 #include <memory>
 #include <numeric>
@@ -75,21 +76,25 @@ void NeighborList::build(const std::vector<Vec3>& x, const std::vector<double>& 
                          const std::vector<int>* new_to_old) {
   if (threads > 1) {
 #pragma omp parallel num_threads(threads)
-    build_in_team(x, radii, skin_m, new_to_old);
+    {
+#ifdef _OPENMP
+      const int t = omp_get_thread_num(), team = omp_get_num_threads();
+#else
+      const int t = 0, team = 1;
+#endif
+      build_in_team(x, radii, skin_m, new_to_old, t, team, [] {
+#pragma omp barrier
+      });
+    }
   } else {
-    build_in_team(x, radii, skin_m, new_to_old);
+    build_in_team(x, radii, skin_m, new_to_old, 0, 1, [] {});
   }
 }
 
 void NeighborList::build_in_team(const std::vector<Vec3>& x, const std::vector<double>& radii, double skin_m,
-                                 const std::vector<int>* new_to_old) {
-#ifdef _OPENMP
-  const int t = omp_get_thread_num(), nthreads = omp_get_num_threads();
-#else
-  const int t = 0, nthreads = 1;
-#endif
-#pragma omp single
-  {
+                                 const std::vector<int>* new_to_old, int t, int nthreads,
+                                 const std::function<void()>& barrier) {
+  if (t == 0) {
     old_second_.swap(second_);
     old_history_.swap(history_);
     old_row_start_.swap(row_start_);
@@ -101,6 +106,7 @@ void NeighborList::build_in_team(const std::vector<Vec3>& x, const std::vector<d
     offset_.assign(nthreads + 1, 0);
     row_start_.assign(x.size() + 1, 0);
   }
+  barrier();
   const Grid& grid = *grid_;
   const int n = static_cast<int>(x.size());
   // Contiguous particle ranges per thread keep each row's pairs together and in order of i.
@@ -138,14 +144,14 @@ void NeighborList::build_in_team(const std::vector<Vec3>& x, const std::vector<d
     firsts.resize(seconds.size(), i);
     row_start_[i + 1] = seconds.size();  // local count for now
   }
-#pragma omp barrier
-#pragma omp single
-  {
+  barrier();
+  if (t == 0) {
     for (int k = 0; k < nthreads; ++k) offset_[k + 1] = offset_[k] + local_second_[k].size();
     first_.resize(offset_[nthreads]);
     second_.resize(offset_[nthreads]);
     history_.assign(offset_[nthreads], ContactHistory{});
   }
+  barrier();
   for (int i = begin; i < end; ++i) row_start_[i + 1] += offset_[t];
   std::copy(firsts.begin(), firsts.end(), first_.begin() + static_cast<long>(offset_[t]));
   std::copy(seconds.begin(), seconds.end(), second_.begin() + static_cast<long>(offset_[t]));
@@ -155,14 +161,14 @@ void NeighborList::build_in_team(const std::vector<Vec3>& x, const std::vector<d
     const int old_j = new_to_old ? (*new_to_old)[j] : j;
     if (const ContactHistory* h = previous_history(old_i, old_j)) history_[p] = *h;
   }
-#pragma omp barrier
-#pragma omp single
-  {
+  barrier();
+  if (t == 0) {
     old_second_.clear();
     old_history_.clear();
     old_row_start_.clear();
     ++builds_;
   }
+  barrier();
 }
 
 NeighborList::NeighborList() : grid_(std::make_unique<Grid>()) {}

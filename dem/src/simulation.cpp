@@ -281,37 +281,42 @@ void Simulation::step() { run(1); }
 void Simulation::run(long steps) {
   while (steps > 0) {
     long done = 0;
-    if (threads_ > 1) {
-      // One team for the whole run: a step's only synchronisation is its three barriers (a team per step,
-      // or per loop, would cost more than a small system's whole step).
-      int team = threads_;
-      TeamBarrier barrier(threads_);
-      barrier_ = &barrier;
-#pragma omp parallel num_threads(threads_)
-      {
-#ifdef _OPENMP
-#pragma omp single
-        team = omp_get_num_threads();  // the runtime may give fewer threads than asked for
-#endif
-        if (team == threads_) {
+    if (!in_team([&](int t) {
           const long d = team_steps(steps);
-          if (thread_index() == 0) done = d;
-        }
-      }
-      barrier_ = nullptr;
-      if (team != threads_) {  // then run with what it gives
-        max_threads_ = threads_ = std::max(1, team);
-        partition_threads();
-        continue;
-      }
-    } else {
-      done = team_steps(steps);
-    }
+          if (t == 0) done = d;
+        }))
+      continue;  // the runtime gave fewer threads: run again with those
     steps_ += done;
     steps -= done;
     rethrow_thread_errors();
     if (any_thread_flag(kLeft) || any_thread_flag(kNonFinite)) handle_bad_state();
   }
+}
+
+template <typename Work>
+bool Simulation::in_team(Work&& work) {
+  if (threads_ == 1) {
+    work(0);
+    return true;
+  }
+  // One team for a whole run: a step's only synchronisation is its barriers (a team per step, or per
+  // loop, would cost more than a small system's whole step).
+  int team = threads_;
+  TeamBarrier barrier(threads_);
+  barrier_ = &barrier;
+#pragma omp parallel num_threads(threads_)
+  {
+#ifdef _OPENMP
+#pragma omp single
+    team = omp_get_num_threads();  // the runtime may give fewer threads than asked for
+#endif
+    if (team == threads_) work(thread_index());
+  }
+  barrier_ = nullptr;
+  if (team == threads_) return true;
+  max_threads_ = threads_ = std::max(1, team);
+  partition_threads();
+  return false;
 }
 
 long Simulation::team_steps(long steps) {
@@ -360,22 +365,33 @@ void Simulation::partition_threads() {
   const ContactHistory* history = neighbors_.history_data();
   part_.assign(static_cast<size_t>(threads_) + 1, n);
   part_[0] = 0;
+  own_part_ = part_;
   spill_end_.assign(static_cast<size_t>(threads_), n);
   if (threads_ == 1 || n == 0) return;
-  // A row's cost: the particle's own work, its listed pairs, and more for those in contact now (they
-  // mostly still are until the next rebuild).
-  constexpr double kParticleWeight = 2, kContactWeight = 3;
+  // Shares of (1) the own-particle pass, where a wall contact costs about five particles' kicks, and (2)
+  // the pair rows.
+  auto share = [&](std::vector<size_t>& bounds, const std::vector<double>& cumulative) {
+    for (int t = 1; t < threads_; ++t) {
+      const double target = cumulative[n] * t / threads_;
+      bounds[t] = static_cast<size_t>(std::lower_bound(cumulative.begin(), cumulative.end(), target) - cumulative.begin());
+      bounds[t] = std::clamp(bounds[t], bounds[t - 1], n);
+    }
+  };
+  constexpr double kWallContactWeight = 5;
+  std::vector<double> own_cumulative(n + 1, 0);
+  for (size_t i = 0; i < n; ++i)
+    own_cumulative[i + 1] = own_cumulative[i] + 1 + kWallContactWeight * std::popcount(wall_touching_[i]);
+  share(own_part_, own_cumulative);
+  // A row's cost: a little per row, its listed pairs, and about ten times more for those in contact now
+  // (they mostly still are until the next rebuild).
+  constexpr double kParticleWeight = 1, kContactWeight = 10;
   std::vector<double> cumulative(n + 1, 0);
   for (size_t i = 0; i < n; ++i) {
     double w = kParticleWeight + static_cast<double>(row[i + 1] - row[i]);
     for (size_t p = row[i]; p < row[i + 1]; ++p) w += history[p].active ? kContactWeight : 0;
     cumulative[i + 1] = cumulative[i] + w;
   }
-  for (int t = 1; t < threads_; ++t) {
-    const double target = cumulative[n] * t / threads_;
-    part_[t] = static_cast<size_t>(std::lower_bound(cumulative.begin(), cumulative.end(), target) - cumulative.begin());
-    part_[t] = std::clamp(part_[t], part_[t - 1], n);
-  }
+  share(part_, cumulative);
   for (int t = 0; t < threads_; ++t) {
     const size_t end = part_[t + 1];
     size_t reach = end;
@@ -390,7 +406,7 @@ void Simulation::partition_threads() {
 
 template <bool kPredicted, bool kFinishFirst>
 void Simulation::own_particles(int thread, bool advance) {
-  const size_t begin = part_[thread], end = part_[thread + 1];
+  const size_t begin = own_begin(thread), end = own_begin(thread + 1);
   if constexpr (kFinishFirst) add_spilled_forces(thread);
   const double half_dt = 0.5 * dt_, dt = dt_;
   // Rebuild once any particle may have moved half the skin: two particles approaching each other could
@@ -442,30 +458,26 @@ void Simulation::own_particles(int thread, bool advance) {
 void Simulation::rebuild_list(const std::vector<int>* new_to_old) {
   x_at_build_.resize(x_.size());
   wall_candidates_.resize(x_.size());
-  if (threads_ > 1) {
-#pragma omp parallel num_threads(threads_)
-    rebuild_in_team(new_to_old);
-  } else {
-    rebuild_in_team(new_to_old);
+  while (!in_team([&](int) { rebuild_in_team(new_to_old); })) {
   }
 }
 
 void Simulation::rebuild_in_team(const std::vector<int>* new_to_old) {
-  neighbors_.build_in_team(x_, radius_, skin_, new_to_old);
+  const int t = thread_index();
+  neighbors_.build_in_team(x_, radius_, skin_, new_to_old, t, threads_, [this] { team_barrier(); });
   // Wall candidates: like the pair list, walls within radius + skin; until the next rebuild no particle
   // moves more than skin/2, so no other wall can be reached.
-  const long n = static_cast<long>(x_.size());
+  const size_t n = x_.size(), begin = n * t / threads_, end = n * (t + 1) / threads_;
   const size_t walls = walls_.size();
-#pragma omp for schedule(static)
-  for (long i = 0; i < n; ++i) {
+  for (size_t i = begin; i < end; ++i) {
     x_at_build_[i] = x_[i];
     std::uint32_t mask = 0;
     for (size_t w = 0; w < walls; ++w)
       mask |= dot(x_[i], wall_normal_[w]) - wall_offset_[w] < radius_[i] + skin_ ? std::uint32_t{1} << w : 0;
     wall_candidates_[i] = mask;
   }
-#pragma omp single
-  partition_threads();
+  if (t == 0) partition_threads();
+  team_barrier();
 }
 
 void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, int thread) {
@@ -609,9 +621,9 @@ void Simulation::pair_forces(int thread) {
 }
 
 void Simulation::add_spilled_forces(int thread) {
-  // The pair forces other threads put on this thread's particles (only threads before it reach them).
-  const size_t begin = part_[thread], end = part_[thread + 1];
-  for (int u = 0; u < thread; ++u) {
+  // The pair forces the threads put past their pair ranges, on this thread's own particles.
+  const size_t begin = own_begin(thread), end = own_begin(thread + 1);
+  for (int u = 0; u < threads_; ++u) {
     const size_t base = part_[u + 1], lo = std::max(begin, base), hi = std::min(end, spill_end_[u]);
     Vec3* spill_force = spill_force_[u].data();
     Vec3* spill_torque = spill_torque_[u].data();
@@ -624,7 +636,7 @@ void Simulation::add_spilled_forces(int thread) {
 }
 
 void Simulation::finish_kick(int thread, bool kick) {
-  const size_t begin = part_[thread], end = part_[thread + 1];
+  const size_t begin = own_begin(thread), end = own_begin(thread + 1);
   add_spilled_forces(thread);
   const double half_dt = kick ? 0.5 * dt_ : 0.0;
   int non_finite = 0;

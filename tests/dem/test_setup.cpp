@@ -9,6 +9,8 @@
 #include "cor/dem/case.hpp"
 #include "cor/dem/insertion.hpp"
 #include "cor/dem/neighbor.hpp"
+#include "cor/dem/restitution.hpp"
+#include "cor/dem/simulation.hpp"
 
 using namespace cor::dem;
 
@@ -117,4 +119,54 @@ TEST(NeighborList, RebuildKeepsHistory) {
   EXPECT_TRUE(list.history(0).active);
   EXPECT_DOUBLE_EQ(list.history(0).e, 0.42);
   EXPECT_FALSE(list.history(1).active);
+}
+
+// The threaded step (particles and pair rows shared out by cost, forces past a thread's rows through its
+// spill buffer, the fused kick pass) must compute what one thread computes: a dense packed bed of 2548
+// beads, well above the size where threads are used, stirred so that contacts form, break and slide, in
+// a box. Expected: the same contacts and, over 400 steps, positions equal to rounding (summation order is
+// the only difference; 1e-12 m is far below the 1e-6 m a missed or doubled pair force would give).
+TEST(Threads, TwoThreadsComputeWhatOneComputes) {
+  auto setup = [] {
+    SimulationSetup s;
+    s.contact.kn_N_per_m = 1e4;
+    s.contact.kt_N_per_m = 2.0 / 7.0 * 1e4;
+    s.contact.mu = 0.3;
+    RestitutionSpec spec;
+    spec.constant_e = 0.7;
+    s.restitution = make_restitution(spec, {"default"});
+    s.damping_at_half_step = false;
+    const double r = 0.002, a = 2 * r;
+    s.walls = box_walls({0, 0, 0}, {14 * a, 14 * a, 0.2}, 0, false);
+    std::mt19937 rng(5);
+    std::uniform_real_distribution<double> u(-0.3, 0.3);
+    for (int k = 0; k < 13; ++k)
+      for (int j = 0; j < 14; ++j)
+        for (int i = 0; i < 14; ++i) {
+          Particle p;
+          p.position = {(i + 0.5) * a, (j + 0.5) * a, (k + 0.5) * a};
+          p.velocity = {u(rng), u(rng), u(rng)};
+          p.radius_m = r;
+          p.density_kg_m3 = 2500;
+          s.particles.push_back(p);
+        }
+    return s;
+  };
+  SimulationSetup one = setup(), two = setup();
+  one.threads = 1;
+  two.threads = 2;
+  Simulation a(one), b(two);
+  ASSERT_EQ(b.threads(), 2);
+  for (int chunk = 0; chunk < 4; ++chunk) {
+    a.run(100);
+    b.run(100);
+    EXPECT_EQ(a.particle_contacts(), b.particle_contacts());
+    EXPECT_EQ(a.wall_contacts(), b.wall_contacts());
+  }
+  EXPECT_GT(a.particle_contacts(), 1000u);
+  EXPECT_GT(a.wall_contacts(), 100u);
+  double worst = 0;
+  for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, norm(a.positions()[i] - b.positions()[i]));
+  EXPECT_LT(worst, 1e-12);
+  EXPECT_NEAR(a.energies().total(), b.energies().total(), 1e-12 * std::abs(a.energies().total()));
 }

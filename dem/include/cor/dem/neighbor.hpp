@@ -4,6 +4,7 @@
 // hands over to the same pair in the new list (so tangential springs and the e fixed at first overlap
 // survive rebuilds). The build runs on all threads: each builds the rows of its own range of particles.
 #include <cstddef>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -23,9 +24,11 @@ class NeighborList {
   // removed since; the surviving pairs keep their history.
   void build(const std::vector<Vec3>& positions, const std::vector<double>& radii, double skin_m, int threads,
              const std::vector<int>* new_to_old = nullptr);
-  // The same, called by every thread of the current OpenMP team (or serially outside any team).
+  // The same, called by each of `threads` threads of a team (thread = 0..threads-1); `barrier` waits for all
+  // of them (the caller's barrier: an OpenMP one, or the DEM's own spin-then-sleep barrier).
   void build_in_team(const std::vector<Vec3>& positions, const std::vector<double>& radii, double skin_m,
-                     const std::vector<int>* new_to_old = nullptr);
+                     const std::vector<int>* new_to_old, int thread, int threads,
+                     const std::function<void()>& barrier);
 
   size_t size() const { return first_.size(); }
   int first(size_t pair) const { return first_[pair]; }

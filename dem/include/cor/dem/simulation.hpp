@@ -131,6 +131,11 @@ class Simulation {
   // Own particles: the second half kick (when kick), checked for non-finite values (kNonFinite).
   void finish_kick(int thread, bool kick);
   template <bool kPredicted> void wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Vec3& torque);
+  // Runs work(thread) on every thread of a team of threads_ (serially for one); false when the runtime
+  // gave fewer threads (threads_ is then reduced and nothing was run).
+  template <typename Work> bool in_team(Work&& work);
+  // The particles a thread kicks, drifts and checks (shared by cost, like the pair rows in part_).
+  size_t own_begin(int thread) const { return own_part_[static_cast<size_t>(thread)]; }
   void rebuild_in_team(const std::vector<int>* new_to_old = nullptr);
   void rebuild_list(const std::vector<int>* new_to_old = nullptr);
   void partition_threads();  // after every rebuild and change of the thread count
@@ -161,10 +166,10 @@ class Simulation {
   std::vector<ContactHistory> wall_history_;  // [particle * walls + wall]
   std::vector<std::uint32_t> wall_touching_;  // per particle: bit w set while it touches wall w
   std::vector<std::uint32_t> wall_candidates_;  // per particle: walls within reach until the next rebuild
-  // Thread t owns particles [part_[t], part_[t+1]) (balanced by the pairs listed in their rows); it writes
-  // the pair forces on particles past its range into its spill buffer (index k - part_[t+1], up to
-  // spill_end_[t]), which their owners add in finish_kick and clear.
-  std::vector<size_t> part_, spill_end_;
+  // In the pair phase thread t computes rows [part_[t], part_[t+1]) (balanced by the cost of their pairs)
+  // and adds the forces to those particles directly; forces on particles past its rows go to its spill
+  // buffer (index k - part_[t+1], up to spill_end_[t]), which the particles' own-phase threads add and clear.
+  std::vector<size_t> part_, own_part_, spill_end_;
   std::vector<std::vector<Vec3>> spill_force_, spill_torque_;
   std::vector<std::exception_ptr> thread_error_;
   static constexpr int kRebuild = 0, kLeft = 1, kNonFinite = 2, kFailed = 3;
