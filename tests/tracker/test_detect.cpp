@@ -122,6 +122,22 @@ TEST(Detect, WindowSearchMatchesFullSearch) {
   EXPECT_TRUE(cut.cut_by_window);
 }
 
+// A whole frame is first searched at a quarter of the resolution. Reference: the drawn disk's centre.
+// A particle of 7 px (about three blocks) is still found and measured as precisely as at full
+// resolution, whether the coarse pass sees it or the full-resolution search behind it does.
+TEST(Detect, SmallParticleInALargeFrameIsFound) {
+  cv::Mat bg = background(480, 360, 330);
+  Detector det(bg, {});
+  for (double r : {3.6, 6.0, 30.0}) {
+    const double cx = 301.3, cy = 117.8;
+    Detection d = det.detect(draw(bg, cx, cy, r, 25, 0, 3, 11));
+    ASSERT_TRUE(d.found) << "radius " << r;
+    EXPECT_NEAR(d.x_px, cx, 0.1) << "radius " << r;
+    EXPECT_NEAR(d.y_px, cy, 0.1) << "radius " << r;
+    EXPECT_EQ(d.flags, 0u) << "radius " << r;
+  }
+}
+
 // Reference: OpenCV's cv::connectedComponentsWithStats (8-connectivity). On random images of several
 // densities (many touching, diagonal and nested shapes) both give the same partition of the pixels, with
 // the same area and bounding box for each component, and ours numbers them in raster order.

@@ -164,6 +164,40 @@ void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool 
 }
 }  // namespace
 
+namespace {
+// Means of kCoarse x kCoarse blocks of `image` (times `scale`) over `region`, which starts on the block grid.
+template <typename Pixel>
+cv::Mat block_means(const cv::Mat& image, const cv::Rect& region, int block, float scale) {
+  cv::Mat means = cv::Mat::zeros(region.height / block, region.width / block, CV_32F);
+  const float weight = scale / static_cast<float>(block * block);
+  for (int cy = 0; cy < means.rows; ++cy) {
+    float* out = means.ptr<float>(cy);
+    for (int y = region.y + cy * block; y < region.y + (cy + 1) * block; ++y) {
+      const Pixel* in = image.ptr<Pixel>(y) + region.x;
+      for (int cx = 0; cx < means.cols; ++cx) {
+        float sum = 0;
+        for (int k = 0; k < block; ++k) sum += static_cast<float>(in[cx * block + k]);
+        out[cx] += sum;
+      }
+    }
+    for (int cx = 0; cx < means.cols; ++cx) out[cx] *= weight;
+  }
+  return means;
+}
+
+cv::Mat block_means_of(const cv::Mat& image, const cv::Rect& region, int block, float scale) {
+  switch (image.depth()) {
+    case CV_32F:
+      return block_means<float>(image, region, block, scale);
+    case CV_16U:
+      return block_means<uint16_t>(image, region, block, scale);
+    case CV_8U:
+      return block_means<uchar>(image, region, block, scale);
+  }
+  throw Error("internal: frames must be 8- or 16-bit integer or float");
+}
+}  // namespace
+
 Detector::Detector(cv::Mat background, DetectOptions options, double full_scale)
     : background_(std::move(background)), options_(std::move(options)), to_grey_units_(255.0 / full_scale) {
   if (background_.empty() || background_.type() != CV_32F) throw Error("internal: background must be CV_32F");
@@ -172,6 +206,7 @@ Detector::Detector(cv::Mat background, DetectOptions options, double full_scale)
     throw UsageError("--plate-y " + std::to_string(*plate_y_) + " is outside the image (0.." +
                      std::to_string(background_.rows) + ")");
   background_level_ = otsu_level(background_);
+  background_coarse_ = block_means_of(background_, cv::Rect(0, 0, background_.cols, background_.rows), kCoarse, 1.0f);
 }
 
 cv::Mat Detector::region_as_float(const cv::Mat& frame, const cv::Rect& region) const {
@@ -285,6 +320,35 @@ cv::Mat Detector::binary_thesis(const cv::Mat& raw, const cv::Rect& region) cons
   return diff;
 }
 
+std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame, const cv::Rect& region,
+                                                            const std::optional<cv::Point2d>& predicted) const {
+  const float scale = static_cast<float>((frame.depth() == CV_32F ? 1.0 : to_grey_units_) / light_gain(frame, region));
+  cv::Mat diff;
+  cv::absdiff(block_means_of(frame, region, kCoarse, scale), background_coarse_(cv::Rect(0, 0, region.width / kCoarse,
+                                                                                       region.height / kCoarse)),
+              diff);
+  const Components components = label_components(diff > threshold_for(diff));
+  const int least_area = std::max(2, static_cast<int>(options_.min_area_px / (kCoarse * kCoarse)));
+  int largest = 0;
+  for (const Component& c : components.items) largest = std::max(largest, c.area);
+  if (largest < least_area) return std::nullopt;
+  const Component* best = nullptr;
+  double best_score = 0;
+  for (const Component& c : components.items) {
+    if (c.area < least_area) continue;
+    const cv::Point2d centre((c.box.x + 0.5 * c.box.width) * kCoarse, (c.box.y + 0.5 * c.box.height) * kCoarse);
+    const double score = predicted && c.area >= 0.25 * largest ? cv::norm(centre - *predicted) : 1e12 - c.area;
+    if (!best || score < best_score) best = &c, best_score = score;
+  }
+  CoarseHit hit;
+  for (const Component& c : components.items) hit.second |= &c != best && c.area >= 0.5 * best->area;
+  // The blob's blocks, one block and a few pixels wider on each side: its edge blocks were only partly covered.
+  const int pad = kCoarse + 6;
+  hit.window = cv::Rect(best->box.x * kCoarse - pad, best->box.y * kCoarse - pad, best->box.width * kCoarse + 2 * pad,
+                        best->box.height * kCoarse + 2 * pad);
+  return hit;
+}
+
 Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& window,
                            const std::optional<cv::Point2d>& predicted) const {
   const bool thesis = options_.mode == DetectionMode::thesis;
@@ -295,6 +359,16 @@ Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& 
     d.flags = kNoParticle;
     return d;
   }
+  // A whole frame is searched at low resolution first, then at full resolution around what it found:
+  // a sixteenth of the work and memory. Anything unclear falls through to the full-resolution search.
+  if (!window && !thesis && region.width >= 16 * kCoarse && region.height >= 16 * kCoarse)
+    if (auto hit = coarse_search(frame, region, predicted)) {
+      Detection fine = detect(frame, hit->window, predicted);
+      if (fine.found && !fine.cut_by_window) {
+        if (hit->second) fine.flags |= kSecondParticle;
+        return fine;
+      }
+    }
   cv::Mat diff, binary;
   if (thesis) {
     binary = binary_thesis(frame, region);

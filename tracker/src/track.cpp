@@ -213,9 +213,13 @@ bool shows_particle(const cv::Mat& reference, const cv::Mat& frame, const Detect
 cv::Mat automatic_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
   cv::Mat first = to_float_grey(source.read(0), source.full_scale());
   if (source.size() < 5) return first;
-  // A quick median of 7 frames is enough to see whether the first frame shows the particle.
-  cv::Mat probe_reference = median_background(source, 7);
-  if (probe_reference.size() != first.size() || !shows_particle(probe_reference, first, options.detect)) return first;
+  // A quick median of 7 frames is enough to see whether the first frame shows the particle (and is
+  // freed before the full median: memory touched for the first time is dear on virtual machines).
+  const bool first_is_blank = [&] {
+    const cv::Mat probe_reference = median_background(source, 7);
+    return probe_reference.size() != first.size() || !shows_particle(probe_reference, first, options.detect);
+  }();
+  if (first_is_blank) return first;
   cv::Mat median = median_background(source, options.median_frames);
   if (!shows_particle(row_median_reference(median), median, options.detect)) {
     warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +

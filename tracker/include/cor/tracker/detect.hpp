@@ -76,6 +76,13 @@ class Detector {
   const cv::Mat& background() const { return background_; }
 
  private:
+  struct CoarseHit {
+    cv::Rect window;      // where to look at full resolution
+    bool second = false;  // another blob at least half as large is in view
+  };
+  static constexpr int kCoarse = 4;  // block size of the low-resolution whole-frame search
+  std::optional<CoarseHit> coarse_search(const cv::Mat& frame, const cv::Rect& region,
+                                         const std::optional<cv::Point2d>& predicted) const;
   cv::Rect search_region(const std::optional<cv::Rect>& window) const;
   cv::Mat region_as_float(const cv::Mat& frame, const cv::Rect& region) const;
   double light_gain(const cv::Mat& frame, const cv::Rect& region) const;
@@ -87,6 +94,7 @@ class Detector {
   DetectOptions options_;
   std::optional<double> plate_y_;
   double background_level_ = 0;  // Otsu level of the reference, for the thesis mode
+  cv::Mat background_coarse_;     // the reference's kCoarse x kCoarse block means
   double to_grey_units_ = 1.0;    // 255 / full scale of raw frames
 };
 
