@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# Speed of the full spouted bed of Table 3.6, case B1 (bench/cfd/spouted_full.json: 44,800 beads, 26 x 14 x 167
+# cells, 60 m/s spout): settles the bed once (cached in WORK/settled, ~0.5 s of DEM time; the settled bed is
+# generated here, never committed), then runs a short coupled slice from it and prints the wall time per
+# simulated second (the issue's target: <= 20 min = 1200 s), gas steps, DEM steps per gas step and pressure
+# iterations.
+# With TOLERANCE the pressure solve's relative tolerance (gas.pressure_tolerance, default the case's 1e-10)
+# changes; the largest cell mass imbalance over the inflow (continuity_residual) is printed to judge it.
+#   bench/cfd/full_bed_speed.sh [COR_BINARY] [SLICE_S (default 0.002)] [WORK_DIR (default out/bench/cfd_full)]
+#                               [TOLERANCE]
+set -euo pipefail
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
+cor=${1:-$here/build/apps/cor/cor}
+slice=${2:-0.002}
+work=${3:-$here/out/bench/cfd_full}
+tolerance=${4:-}
+mkdir -p "$work"
+
+if [[ ! -f "$work/settled/settled.csv" ]]; then
+  echo "settling 44,800 beads (once; cached in $work/settled)"
+  # The settling run with a token coupled time: run_cfd_case writes settled.csv before the gas starts.
+  python3 - "$here/bench/cfd/spouted_full.json" "$work/settle_case.json" <<'EOF'
+import json, sys
+j = json.load(open(sys.argv[1]))
+j["coupling"]["duration_s"] = 1e-5
+j["dem"]["particles"][0]["insert"] = "lattice"
+json.dump(j, open(sys.argv[2], "w"), indent=2)
+EOF
+  cp "$here/bench/cfd/spouted_full.json" "$work/spouted_full.json"
+  t0=$(date +%s.%N)
+  "$cor" dem run "$work/settle_case.json" --out "$work/settled" --quiet
+  echo "settling took $(python3 -c "print(round($(date +%s.%N) - $t0, 1))") s wall"
+fi
+
+python3 - "$here/bench/cfd/spouted_full.json" "$work/slice_case.json" "$work/settled/settled.csv" "$slice" "$tolerance" <<'EOF'
+import json, sys
+
+j = json.load(open(sys.argv[1]))
+group = j["dem"]["particles"][0]
+for key in ("spacing_m", "region_lo", "region_hi", "perturbation"):
+    group.pop(key)
+group["insert"] = "file"
+group["path"] = sys.argv[3]
+j["dem"]["time"]["duration_s"] = 1e-5
+j["coupling"]["duration_s"] = float(sys.argv[4])
+j["coupling"]["average_from_s"] = 0.0
+j["coupling"]["series_every"] = 1
+if sys.argv[5]:
+    j["gas"]["pressure_tolerance"] = float(sys.argv[5])
+json.dump(j, open(sys.argv[2], "w"), indent=2)
+EOF
+slice_dir="$work/slice${tolerance:+_tol$tolerance}"
+"$cor" dem run "$work/slice_case.json" --out "$slice_dir" --quiet
+python3 - "$slice_dir/summary.json" "$slice_dir/series.csv" <<'EOF'
+import csv, json, sys
+s = json.load(open(sys.argv[1]))
+rows = list(csv.DictReader(line for line in open(sys.argv[2]) if not line.startswith("#")))
+iters = [int(r["pressure_iterations"]) for r in rows[1:]]
+ratio = [int(r["dem_steps_per_gas_step"]) for r in rows[1:]]
+imbalance = max(float(r["continuity_residual"]) for r in rows[1:])
+per_s = s["wall_s_per_simulated_s"]
+print(f"full spouted bed B1: {s['particles']} particles, {s['cells'][0]} x {s['cells'][1]} x {s['cells'][2]} cells, "
+      f"{s['duration_s']} s coupled in {s['gas_steps']} gas steps ({s['wall_time_coupled_s']:.1f} s wall)")
+print(f"  DEM steps per gas step {min(ratio)}-{max(ratio)}, pressure iterations per step mean "
+      f"{sum(iters) / max(len(iters), 1):.0f}, {s['wall_time_coupled_s'] / max(s['gas_steps'], 1):.3f} s wall per gas step")
+print(f"  pressure tolerance {s['pressure_tolerance']:g}: worst cell mass imbalance {imbalance:.2e} of the inflow")
+print(f"  wall time per simulated second: {per_s:.0f} s = {per_s / 60:.1f} min (target <= 20 min)")
+EOF

@@ -1,0 +1,70 @@
+// Cost of one gas step on the full spouted-bed grid of Table 3.6 (26 x 14 x 167 cells, 0.154 x 0.084 x 1.0 m):
+// a packed bed region (eps 0.4 below 0.19 m) with its BVK drag coefficient for particles at rest, 2.5 m/s
+// background and a 60 m/s spout through the 22 x 11 mm slot. Steps at 0.9 of the stability limit and prints
+// the wall time per step, pressure iterations, the worst cell mass imbalance over the inflow and the gas
+// alone's wall time per simulated second. The particles' share is measured by bench/cfd/full_bed_speed.sh.
+//
+//   bench_cfd_gas_step [--steps 40] [--tolerance 1e-10]
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+
+#include "cor/cfd/drag.hpp"
+#include "cor/cfd/solver.hpp"
+
+int main(int argc, char** argv) {
+  using namespace cor::cfd;
+  int steps = 40;
+  double tolerance = 1e-10;
+  CLI::App app("one gas step on the full spouted-bed grid");
+  app.add_option("--steps", steps, "gas steps")->check(CLI::Range(1, 100000))->capture_default_str();
+  app.add_option("--tolerance", tolerance, "relative tolerance of the pressure solve")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const GridSpec spec{{26, 14, 167}, {0, 0, 0}, {0.154, 0.084, 1.0}};
+    const Grid grid(spec);
+    Boundaries b;
+    b.background_velocity_m_s = 2.5;
+    b.patches.push_back({"spout", 0.077 - 0.011, 0.077 + 0.011, 0.042 - 0.0055, 0.042 + 0.0055, 60.0});
+    SolverSettings settings;
+    settings.pressure_tolerance = tolerance;
+    const GasProperties air;
+    GasSolver gas(grid, air, b, settings);
+    const size_t n = grid.cell_count();
+    std::vector<double> eps(n, 1.0);
+    const BvkDrag drag;
+    MomentumExchange exchange(grid);
+    constexpr double kBedTop = 0.19, kBedEps = 0.4, kDiameter = 4.04e-3;
+    const double k = drag.coefficient({kBedEps, 2.5 / kBedEps, kDiameter, air.density_kg_m3(), air.viscosity_Pa_s});
+    for (int kz = 0; kz < grid.n(2); ++kz)
+      for (int j = 0; j < grid.n(1); ++j)
+        for (int i = 0; i < grid.n(0); ++i) {
+          if ((kz + 0.5) * grid.h(2) > kBedTop) continue;
+          const size_t id = grid.cell({i, j, kz});
+          eps[id] = kBedEps;
+          exchange.beta[id] = (1 - kBedEps) * k;
+        }
+    gas.initialise_void_fraction(eps);
+    double wall = 0, simulated = 0, worst = 0;
+    long iterations = 0;
+    for (int s = 0; s < steps; ++s) {
+      const double dt = std::min(0.9 * gas.max_stable_dt(), 1e-3);
+      gas.set_void_fraction(eps);
+      const auto t0 = std::chrono::steady_clock::now();
+      const StepReport r = gas.step(dt, &exchange);
+      wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      simulated += dt;
+      iterations += r.pressure_iterations;
+      if (r.inflow_m3_s > 0) worst = std::max(worst, r.max_continuity_residual_m3_s / r.inflow_m3_s);
+    }
+    std::printf("gas step, %zu cells, tolerance %g: %.4f s wall per step, %.0f pressure iterations per step, "
+                "dt %.2e s (last), worst cell imbalance %.2e of the inflow; gas alone %.0f s wall per simulated s\n",
+                n, tolerance, wall / steps, static_cast<double>(iterations) / steps, simulated / steps, worst,
+                wall / simulated);
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_cfd_gas_step: %s\n", e.what());
+    return 1;
+  }
+}
