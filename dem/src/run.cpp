@@ -57,7 +57,7 @@ class Outputs {
 };
 
 // With threads "auto", a run probes now and then (every 2000 steps, up to every 8000 while the choice
-// stays the same) whether all threads or one are faster over 200 steps and uses the faster: on a 2-core
+// stays the same) whether one thread or all are faster over 200 steps and uses the faster: on a 2-core
 // machine shared with other work every barrier of a 2-thread step can wait for a descheduled partner,
 // and then one thread is several times faster than two.
 class ThreadChooser {
@@ -67,21 +67,20 @@ class ThreadChooser {
   long before(long step) {
     if (!enabled_) return std::numeric_limits<long>::max();
     const long phase = step - probe_start_;
-    if (phase == 0) {
-      sim_.set_active_threads(sim_.max_threads());
-      start_ = Clock::now();
-    } else if (phase > 0 && phase < kProbe) {
-      // All threads are being timed: give up as soon as they cannot win any more (under load a 2-thread
-      // step can be 10x slower, and a whole probe would cost more than it can ever gain).
-      if (one_s_ > 0 && seconds_since(start_) > kRequiredGain * one_s_) return decide(step, false);
-    } else if (phase == kProbe) {
-      many_s_ = seconds_since(start_);
+    if (phase == 0) {  // one thread first, so that the all-threads probe has a time to beat
       sim_.set_active_threads(1);
       start_ = Clock::now();
-    } else if (phase == 2 * kProbe) {
+    } else if (phase == kProbe) {
       one_s_ = seconds_since(start_);
+      sim_.set_active_threads(sim_.max_threads());
+      start_ = Clock::now();
+    } else if (phase > kProbe && phase < 2 * kProbe) {
+      // Give up as soon as all threads cannot win any more: under load a 2-thread step can be 10x slower,
+      // and a whole probe would cost more than it can ever gain.
+      if (seconds_since(start_) > kRequiredGain * one_s_) return decide(step, false);
+    } else if (phase == 2 * kProbe) {
       // Asymmetric on purpose: a wrong "all threads" under load costs up to 10x, a wrong "one" at most 2x.
-      return decide(step, many_s_ < kRequiredGain * one_s_);
+      return decide(step, seconds_since(start_) < kRequiredGain * one_s_);
     }
     return until_next(step);
   }
@@ -98,17 +97,17 @@ class ThreadChooser {
   long until_next(long step) const {
     const long next = step - probe_start_;  // < 0 before the next probe, else within one
     if (next < 0) return -next;
-    return next < kProbe ? std::min(kSlice - next % kSlice, kProbe - next) : 2 * kProbe - next;
+    return next < kProbe ? kProbe - next : std::min(kSlice - next % kSlice, 2 * kProbe - next);
   }
 
-  static constexpr long kMinWindow = 2000, kMaxWindow = 8000, kProbe = 200, kSlice = 25;
+  static constexpr long kMinWindow = 2000, kMaxWindow = 8000, kProbe = 200, kSlice = 10;
   static constexpr double kRequiredGain = 0.8;
   Simulation& sim_;
   bool enabled_;
   long probe_start_ = 0, window_ = kMinWindow;
   bool many_ = false;
   Clock::time_point start_;
-  double many_s_ = 0, one_s_ = 0;  // the last probes' times (0: none yet)
+  double one_s_ = 0;  // the one-thread probe's time
 };
 
 nlohmann::json summary_of(const Case& c, const Simulation& sim, double wall_s, double setup_s, long steps_done) {
