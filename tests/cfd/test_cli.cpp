@@ -92,4 +92,26 @@ TEST(CfdCli, DemRunRefusesABadGasCaseWithTheField) {
   fs::remove_all(dir);
 }
 
+// A run that fails (here the first gas step breaks the Courant limit: 200 DEM steps of 1.5e-5 s per gas step,
+// fixed) exits 1 with the reason and still leaves its outputs, the summary saying "failed".
+TEST(CfdCli, DemRunThatFailsKeepsItsOutputsAndSaysWhy) {
+  const fs::path dir = cor::test::fresh_dir("cfd_cli_fail");
+  json j = sample_copy(0.01, 0.0);
+  j["coupling"]["adaptive"] = false;
+  j["coupling"]["dem_steps_per_gas_step"] = 200;
+  cor::write_file_atomic(dir / "fail.json", j.dump(2));
+  const fs::path out = dir / "out";
+  EXPECT_EQ(run("dem run " + (dir / "fail.json").string() + " --summary " + (dir / "S.json").string() + " --out " +
+                    out.string() + " --quiet",
+                dir / "log.txt"),
+            1);
+  EXPECT_NE(cor::read_text_file(dir / "log.txt").find("Courant"), std::string::npos) << cor::read_text_file(dir / "log.txt");
+  const json s = json::parse(cor::read_text_file(dir / "S.json"));
+  EXPECT_EQ(s["status"], "failed");
+  EXPECT_NE(s["error"].get<std::string>().find("Courant"), std::string::npos);
+  for (const char* f : {"series.csv", "profiles.csv", "summary.json", "settled.csv"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
+  fs::remove_all(dir);
+}
+
 }  // namespace
