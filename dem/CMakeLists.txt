@@ -15,3 +15,6 @@ add_library(dem
 target_include_directories(dem PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_include_directories(dem PRIVATE ${HDF5_INCLUDE_DIRS})
 target_link_libraries(dem PUBLIC cor_common fitting PRIVATE OpenMP::OpenMP_CXX ${HDF5_C_LIBRARIES})
+# sqrt without the errno branch in the force loops (results are the same: sqrt is exact either way; the DEM
+# never reads errno).
+target_compile_options(dem PRIVATE -fno-math-errno)
