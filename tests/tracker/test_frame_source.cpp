@@ -68,3 +68,26 @@ TEST(FolderSource, ClearErrors) {
   write_frame(dup / "b07.png", 2);
   EXPECT_THROW(FolderSource{dup}, cor::Error);
 }
+
+// Grey BMPs are read directly, and a band of rows without the rest. Reference: OpenCV's BMP decoder on
+// the same files, bottom-up (as OpenCV writes them) with padded rows (13 px wide, stored as 16).
+TEST(FolderSource, GreyBmpRowBandsMatchOpenCv) {
+  fs::path dir = cor::test::fresh_dir("bmp_rows");
+  for (const char* name : {"f0.bmp", "f1.bmp", "f2.bmp"}) {
+    cv::Mat m(9, 13, CV_8U);
+    cv::randu(m, 0, 256);
+    ASSERT_TRUE(cv::imwrite((dir / name).string(), m));
+  }
+  FolderSource src(dir);
+  ASSERT_TRUE(src.reads_part_of_frames());
+  cv::Mat buffer;
+  const std::vector<cv::Range> bands = {cv::Range(2, 5), cv::Range(8, 9)};
+  for (size_t i = 0; i < src.size(); ++i) {
+    const cv::Mat expected = cv::imread(src.describe(i), cv::IMREAD_GRAYSCALE);
+    EXPECT_EQ(cv::norm(src.read(i), expected, cv::NORM_INF), 0.0);
+    EXPECT_FALSE(src.read_rows(i, bands, buffer));
+    for (const cv::Range& band : bands)
+      EXPECT_EQ(cv::norm(buffer.rowRange(band), expected.rowRange(band), cv::NORM_INF), 0.0) << src.describe(i);
+  }
+  fs::remove_all(dir);
+}

@@ -145,6 +145,18 @@ void expect_exact(const FrameSource& src, const Recording& rec) {
       }
     EXPECT_EQ(src.frame_number(static_cast<size_t>(f)), rec.start_frame + f);
   }
+  // Bands of rows, as a search window reads them, into one buffer kept from frame to frame.
+  cv::Mat buffer;
+  const std::vector<cv::Range> bands = {cv::Range(1, std::min(rec.height, 4)), cv::Range(rec.height - 1, rec.height)};
+  for (int f = 0; f < rec.frames; ++f) {
+    EXPECT_EQ(src.read_rows(static_cast<size_t>(f), bands, buffer), !src.reads_part_of_frames());
+    for (const cv::Range& band : bands)
+      for (int y = band.start; y < band.end; ++y)
+        for (int x = 0; x < rec.width; ++x) {
+          const int got = buffer.depth() == CV_8U ? buffer.at<uint8_t>(y, x) : buffer.at<uint16_t>(y, x);
+          ASSERT_EQ(got, rec.value(f, y, x)) << "rows of frame " << f << " pixel (" << x << "," << y << ")";
+        }
+  }
   EXPECT_DOUBLE_EQ(src.full_scale(), (1 << rec.effective_bits) - 1.0);
   ASSERT_TRUE(src.fps());
   EXPECT_DOUBLE_EQ(*src.fps(), rec.fps);
@@ -223,6 +235,15 @@ TEST(Mraw, FramesLargerThanOneReadChunk) {
   high.height = 151;  // 60400 bytes a frame
   high.frames = 2;
   expect_exact(MrawSource(high.write(dir, "h16")), high);
+}
+
+// An odd width puts every other row's first pixel in the middle of a 3-byte pair of 12-bit pixels: a
+// band read must start at the pair (the reference is the recording's own pixel values).
+TEST(Mraw, TwelveBitOddWidthReadsRowBands) {
+  const fs::path dir = cor::test::fresh_dir("mraw_odd");
+  const Recording rec = twelve_bit(7, 6, 3);
+  expect_exact(MrawSource(rec.write(dir, "odd")), rec);
+  expect_exact(MrawSource(rec.write(dir, "odd_map"), MrawAccess::memory_map), rec);
 }
 
 TEST(Mraw, TruncatedOrMismatchedDataIsRefused) {
