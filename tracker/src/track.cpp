@@ -168,11 +168,8 @@ cv::Mat median_background(const FrameSource& source, int count) {
       std::vector<cv::Mat> stack;
       for (size_t k = 0; k < n; ++k) {
         try {
-          const cv::Mat* frame = &whole[k];
-          if (by_band) {
-            source.read_rows(indices[k], std::span(&band, 1), scratch);
-            frame = &scratch;
-          }
+          if (by_band) source.read_rows(indices[k], std::span(&band, 1), scratch);
+          const cv::Mat* frame = by_band ? &scratch : &whole[k];
           if (frame->size() == median.size() && frame->type() == median.type())
             stack.push_back(frame->rowRange(band).clone());
         } catch (const Error&) {
