@@ -116,10 +116,10 @@ void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool 
     cv::Mat eroded, dilated;
     cv::erode(filled, eroded, cv::Mat());
     cv::dilate(filled, dilated, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
-    // The particle's contrast: the median over (at most ~400 of) its interior pixels.
+    // The particle's contrast: the median over (at most ~250 of) its interior pixels.
     std::vector<float> interior;
     cv::Mat d_outer = diff(outer);
-    const int every = std::max(1, static_cast<int>(blob.area / 400));
+    const int every = std::max(1, static_cast<int>(blob.area / 250));
     int seen = 0;
     for (int y = 0; y < outer.height; ++y)
       for (int x = 0; x < outer.width; ++x)
@@ -220,10 +220,10 @@ namespace {
 template <typename Pixel>
 void gain_samples(const cv::Mat& frame, const cv::Mat& background, const std::vector<int>& rows, double scale,
                   std::vector<float>& out) {
-  // 400 ratios give the light gain to 0.1% (the median of N ratios of noise sigma s scatters by
-  // 1.25 s / sqrt(N); s ~ 1.5% for 3 grey levels of noise on 200): a particle crossing a sampled row
-  // is an outlier that the median ignores.
-  const int step = std::max(1, static_cast<int>(frame.cols * rows.size() / 400));
+  // 250 ratios give the light gain to 0.12% (the median of N ratios of noise sigma s scatters by
+  // 1.25 s / sqrt(N); s ~ 1.5% for 3 grey levels of noise on 200), a few tenths of a grey level: a
+  // particle crossing a sampled row is an outlier that the median ignores.
+  const int step = std::max(1, static_cast<int>(frame.cols * rows.size() / 250));
   for (int y : rows) {
     const Pixel* f = frame.ptr<Pixel>(y);
     const float* b = background.ptr<float>(y);
@@ -241,7 +241,7 @@ double Detector::light_gain(const cv::Mat& frame, const cv::Rect& region) const 
   const int count = std::min(8, region.height);
   for (int k = 0; k < count; ++k) rows.push_back(region.y + (2 * k + 1) * region.height / (2 * count));
   std::vector<float> ratios;
-  ratios.reserve(500);
+  ratios.reserve(300);
   switch (frame.depth()) {
     case CV_32F:
       gain_samples<float>(frame, background_, rows, 1.0, ratios);
@@ -301,9 +301,9 @@ cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region) const
 
 double Detector::threshold_for(const cv::Mat& diff) const {
   if (options_.threshold) return *options_.threshold;
-  // 500 samples put the noise sigma within ~5%: the threshold is five of them, or Otsu's level.
+  // 300 samples put the noise sigma within ~6%: the threshold is five of them, or Otsu's level.
   std::vector<float> sample;
-  const int step = std::max(1, static_cast<int>(std::sqrt(diff.total() / 500.0)));
+  const int step = std::max(1, static_cast<int>(std::sqrt(diff.total() / 300.0)));
   for (int y = 0; y < diff.rows; y += step)
     for (int x = 0; x < diff.cols; x += step) sample.push_back(diff.at<float>(y, x));
   // |difference of noise| is half-normal: its median is 0.674 sigma.
