@@ -1,5 +1,5 @@
 #pragma once
-// A barrier for the DEM's step team: spins briefly (on an idle machine the partner arrives within
+// A barrier for the DEM's step team: spins for a while (on an idle machine the partner arrives within
 // microseconds), then sleeps on the futex behind std::atomic::wait, so that on a machine shared with other
 // work a waiting thread gives its core to whoever can use it instead of spinning away its time slice
 // (OpenMP's default barrier spins for up to ~0.3 ms before it sleeps).
@@ -43,10 +43,11 @@ class TeamBarrier {
     _mm_pause();
 #endif
   }
-  // About 20 microseconds of pauses (one is ~20 ns on the development machine): longer than a balanced
-  // step's arrival spread, far shorter than a
-  // scheduler time slice.
-  static constexpr int kSpins = 1000;
+  // About 200 microseconds of pauses (one is ~20 ns on the development machine): longer than a step
+  // phase's usual arrival spread (a futex sleep and wake-up costs tens of microseconds, which with three
+  // barriers per step made 2 threads only 1.2x faster than one on the quiet machine; with 20 us of spinning
+  // it was 1.2x, with 200 us 1.5-1.9x), far shorter than a scheduler time slice.
+  static constexpr int kSpins = 10000;
   const int threads_;
   alignas(64) std::atomic<int> arrived_{0};
   alignas(64) std::atomic<std::uint32_t> generation_{0};
