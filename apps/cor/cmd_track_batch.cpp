@@ -1,4 +1,5 @@
 // cor track-batch MANIFEST.csv --out DIR: every experiment of a manifest into one dataset.
+#include <algorithm>
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
@@ -40,7 +41,10 @@ void run_track_batch(const BatchArgs& args) {
   BatchOptions options;
   options.parallel = args.parallel;
   options.force = args.force;
-  options.track.threads = 1;  // the experiments run in parallel instead
+  // The experiments run in parallel; cores left over when there are fewer experiments than workers go
+  // to each experiment's own tracking (the results do not depend on it).
+  const int concurrent = std::max(1, std::min(args.parallel, static_cast<int>(experiments.size())));
+  options.track.threads = std::max(1, args.parallel / concurrent);
   if (args.mode == "thesis")
     options.track = TrackOptions::thesis_mode(options.track);
   else if (args.mode != "subtract")
