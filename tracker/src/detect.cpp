@@ -185,16 +185,23 @@ cv::Mat block_means(const cv::Mat& image, const cv::Rect& region, int block, flo
   return means;
 }
 
-cv::Mat block_means_of(const cv::Mat& image, const cv::Rect& region, int block, float scale) {
+// Calls f with a value of the image's pixel type (float, uint16_t or uchar): one dispatch for the
+// per-pixel loops above, which are templates on that type.
+template <typename F>
+decltype(auto) with_pixel_type(const cv::Mat& image, F&& f) {
   switch (image.depth()) {
     case CV_32F:
-      return block_means<float>(image, region, block, scale);
+      return f(float{});
     case CV_16U:
-      return block_means<uint16_t>(image, region, block, scale);
+      return f(uint16_t{});
     case CV_8U:
-      return block_means<uchar>(image, region, block, scale);
+      return f(uchar{});
   }
   throw Error("internal: frames must be 8- or 16-bit integer or float");
+}
+
+cv::Mat block_means_of(const cv::Mat& image, const cv::Rect& region, int block, float scale) {
+  return with_pixel_type(image, [&](auto pixel) { return block_means<decltype(pixel)>(image, region, block, scale); });
 }
 }  // namespace
 
@@ -242,16 +249,9 @@ double Detector::light_gain(const cv::Mat& frame, const cv::Rect& region) const 
   for (int k = 0; k < count; ++k) rows.push_back(region.y + (2 * k + 1) * region.height / (2 * count));
   std::vector<float> ratios;
   ratios.reserve(300);
-  switch (frame.depth()) {
-    case CV_32F:
-      gain_samples<float>(frame, background_, rows, 1.0, ratios);
-      break;
-    case CV_16U:
-      gain_samples<uint16_t>(frame, background_, rows, to_grey_units_, ratios);
-      break;
-    default:
-      gain_samples<uchar>(frame, background_, rows, to_grey_units_, ratios);
-  }
+  with_pixel_type(frame, [&](auto pixel) {
+    gain_samples<decltype(pixel)>(frame, background_, rows, grey_units(frame), ratios);
+  });
   double gain = median_of(ratios);
   return gain > 0.2 && gain < 5 ? gain : 1.0;
 }
@@ -287,16 +287,10 @@ cv::Mat scaled_absdiff(const cv::Mat& frame, const cv::Mat& background, const cv
 }  // namespace
 
 cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region) const {
-  const double gain = light_gain(frame, region);
-  switch (frame.depth()) {
-    case CV_32F:
-      return scaled_absdiff<float>(frame, background_, region, static_cast<float>(1.0 / gain));
-    case CV_16U:
-      return scaled_absdiff<uint16_t>(frame, background_, region, static_cast<float>(to_grey_units_ / gain));
-    case CV_8U:
-      return scaled_absdiff<uchar>(frame, background_, region, static_cast<float>(to_grey_units_ / gain));
-  }
-  throw Error("internal: frames must be 8- or 16-bit integer or float");
+  const auto scale = static_cast<float>(grey_units(frame) / light_gain(frame, region));
+  return with_pixel_type(frame, [&](auto pixel) {
+    return scaled_absdiff<decltype(pixel)>(frame, background_, region, scale);
+  });
 }
 
 double Detector::threshold_for(const cv::Mat& diff) const {
@@ -322,7 +316,7 @@ cv::Mat Detector::binary_thesis(const cv::Mat& raw, const cv::Rect& region) cons
 
 std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame, const cv::Rect& region,
                                                             const std::optional<cv::Point2d>& predicted) const {
-  const float scale = static_cast<float>((frame.depth() == CV_32F ? 1.0 : to_grey_units_) / light_gain(frame, region));
+  const auto scale = static_cast<float>(grey_units(frame) / light_gain(frame, region));
   cv::Mat diff;
   cv::absdiff(block_means_of(frame, region, kCoarse, scale), background_coarse_(cv::Rect(0, 0, region.width / kCoarse,
                                                                                        region.height / kCoarse)),

@@ -3,9 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <exception>
 #include <atomic>
 #include <condition_variable>
+#include <exception>
 #include <mutex>
 #include <Eigen/Dense>
 #include <opencv2/imgcodecs.hpp>  // flags only
@@ -136,31 +136,35 @@ cv::Mat median_background(const FrameSource& source, int count) {
   const size_t n = std::min<size_t>(std::max(3, count), source.size());
   std::vector<size_t> indices;
   for (size_t k = 0; k < n; ++k) indices.push_back(n > 1 ? k * (source.size() - 1) / (n - 1) : 0);
-  std::vector<cv::Mat> whole;  // the frames, when they are read whole
+  const bool by_band = source.reads_part_of_frames();
+  // The frames when they are read whole (their size and type from the first readable one); one row
+  // of the first readable frame when they are read by bands.
+  std::vector<cv::Mat> whole(by_band ? 0 : n);
+  cv::parallel_for_(cv::Range(0, static_cast<int>(whole.size())), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      try {
+        whole[k] = source.read(indices[k]);
+      } catch (const Error&) {
+        // an unreadable frame is reported when it is tracked
+      }
+    }
+  });
   cv::Mat first;
+  const cv::Range top_row(0, 1);
   for (size_t k = 0; k < n && first.empty(); ++k) {
     try {
-      first = source.read(indices[k]);
+      if (by_band)
+        source.read_rows(indices[k], std::span(&top_row, 1), first);
+      else
+        first = whole[k];
     } catch (const Error&) {
-      // an unreadable frame is reported when it is tracked
     }
   }
   if (first.empty()) throw Error(source.description() + ": no readable frame for the median background");
-  const bool by_band = source.reads_part_of_frames();
-  if (!by_band) {
-    whole.resize(n);
-    cv::parallel_for_(cv::Range(0, static_cast<int>(n)), [&](const cv::Range& range) {
-      for (int k = range.start; k < range.end; ++k) {
-        try {
-          whole[k] = source.read(indices[k]);
-        } catch (const Error&) {
-        }
-      }
-    });
-  }
   cv::Mat median(first.size(), first.type());
   const int rows = median.rows, band_rows = by_band ? 32 : (rows + 1) / 2;
   const int bands = (rows + band_rows - 1) / band_rows;
+  std::atomic<bool> band_unreadable{false};
   cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
     cv::Mat scratch;  // one frame buffer per worker, of which only the band's rows are ever written
     for (int b = range.start; b < range.end; ++b) {
@@ -175,14 +179,16 @@ cv::Mat median_background(const FrameSource& source, int count) {
         } catch (const Error&) {
         }
       }
-      per_pixel_median(std::move(stack)).copyTo(median.rowRange(band));
+      if (stack.empty())
+        band_unreadable = true;
+      else
+        per_pixel_median(std::move(stack)).copyTo(median.rowRange(band));
     }
   });
+  if (band_unreadable) throw Error(source.description() + ": no readable frame for part of the median background");
   return to_float_grey(median, source.full_scale());
 }
 
-// The first frame is the reference only if it is blank: a particle in it (compared with the median of
-// the sequence) would leave a ghost in every difference.
 // Each row replaced by its median: a reference for a back-lit view whose particle never leaves its
 // place by more than its size but covers less than half of each row (the plate's rows stay as they are).
 cv::Mat row_median_reference(const cv::Mat& frame) {

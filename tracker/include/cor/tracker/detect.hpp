@@ -85,6 +85,8 @@ class Detector {
                                          const std::optional<cv::Point2d>& predicted) const;
   cv::Rect search_region(const std::optional<cv::Rect>& window) const;
   cv::Mat region_as_float(const cv::Mat& frame, const cv::Rect& region) const;
+  // Grey levels (8-bit units) per pixel value: 1 for float frames, 255 / full scale for raw ones.
+  double grey_units(const cv::Mat& frame) const { return frame.depth() == CV_32F ? 1.0 : to_grey_units_; }
   double light_gain(const cv::Mat& frame, const cv::Rect& region) const;
   cv::Mat difference(const cv::Mat& frame, const cv::Rect& region) const;
   double threshold_for(const cv::Mat& diff) const;
