@@ -88,7 +88,8 @@ bool FrameSource::read_rows(size_t i, std::span<const cv::Range>, cv::Mat& frame
 }
 
 bool FolderSource::read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const {
-  if (auto whole = read_grey_bmp_rows(files_.at(i), bands, frame)) return *whole;
+  if (grey_bmp_)  // else read() tries the direct reader once, then OpenCV
+    if (auto whole = read_grey_bmp_rows(files_.at(i), bands, frame)) return *whole;
   frame = read(i);
   return true;
 }
