@@ -1,0 +1,1 @@
+// HDF5 + XDMF snapshots of the coupled run (gas fields and particles).

@@ -1,0 +1,1 @@
+// Tests of the coupled run's HDF5 + XDMF snapshots.
