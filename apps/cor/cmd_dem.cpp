@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "case_run_options.hpp"
 #include "cor/cfd/run.hpp"
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
@@ -119,27 +120,15 @@ void add_freefall(CLI::App& dem) {
   cmd->callback([o] { run_freefall(*o); });
 }
 
-struct RunCommandOptions {
-  std::string case_file, summary, out;
-  int threads = 0;
-  bool quiet = false;
-};
-
-void run_case_command(const RunCommandOptions& o) {
+void run_case_command(const cfd::CaseFileRun& o) {
   if (cfd::is_cfd_case_file(o.case_file)) {  // a case with a gas section: the coupled CFD-DEM run (docs/cfd.md)
-    cfd::CaseFileRun run;
-    run.case_file = o.case_file;
-    run.out_dir = o.out;
-    run.summary = o.summary;
-    run.threads = o.threads;
-    run.quiet = o.quiet;
-    cfd::run_cfd_case_file(run);
+    cfd::run_cfd_case_file(o);
     return;
   }
   Case c = load_case(o.case_file);
   if (o.threads > 0) c.setup.threads = o.threads, c.setup_threads_auto = false;
   RunOptions options;
-  options.out_dir = !o.out.empty() ? std::filesystem::path(o.out)
+  options.out_dir = !o.out_dir.empty()           ? o.out_dir
                     : !c.output.directory.empty() ? c.output.directory
                                                   : std::filesystem::path("out/dem") / c.name;
   if (!o.summary.empty()) options.summary = o.summary;
@@ -155,13 +144,10 @@ void run_case_command(const RunCommandOptions& o) {
 }
 
 void add_run(CLI::App& dem) {
-  auto o = std::make_shared<RunCommandOptions>();
-  CLI::App* cmd = dem.add_subcommand("run", "run a DEM case file (JSON, see docs/dem.md); a case with a gas section runs CFD-DEM (docs/cfd.md)");
-  cmd->add_option("case", o->case_file, "case file")->required()->check(CLI::ExistingFile);
-  cmd->add_option("--summary", o->summary, "also write the summary JSON here");
-  cmd->add_option("--out", o->out, "output folder (default: the case's output.directory, else out/dem/<case>)");
-  cmd->add_option("--threads", o->threads, "threads (default: the case's; 0 there = auto: all cores, or one when probing finds that faster)");
-  cmd->add_flag("--quiet", o->quiet, "no progress, no report");
+  auto o = std::make_shared<cfd::CaseFileRun>();
+  CLI::App* cmd = add_case_run_command(
+      dem, "run a DEM case file (JSON, see docs/dem.md); a case with a gas section runs CFD-DEM (docs/cfd.md)",
+      "output folder (default: the case's output.directory, else out/dem/<case>)", *o);
   cmd->callback([o] { run_case_command(*o); });
 }
 

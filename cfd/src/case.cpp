@@ -75,7 +75,8 @@ void read_gas(const json& j, CfdCase& c) {
 
 void read_coupling(const json& j, CfdCase& c) {
   refuse_unknown(j, "coupling", {"dem_steps_per_gas_step", "adaptive", "duration_s", "average_from_s", "series_every",
-                                 "kernel_half_width_diameters", "min_void_fraction", "max_lost_fraction"});
+                                 "kernel_half_width_diameters", "min_void_fraction", "max_lost_fraction",
+                                 "snapshot_every_s"});
   c.coupled.dem_steps_per_gas_step = static_cast<int>(positive(j, "coupling", "dem_steps_per_gas_step", 10));
   c.coupled.adaptive = j.value("adaptive", true);
   c.duration_s = positive(j, "coupling", "duration_s");
@@ -87,6 +88,13 @@ void read_coupling(const json& j, CfdCase& c) {
       positive(j, "coupling", "kernel_half_width_diameters", c.coupled.coupling.kernel_half_width_diameters);
   c.coupled.coupling.min_void_fraction = positive(j, "coupling", "min_void_fraction", c.coupled.coupling.min_void_fraction);
   c.max_lost_fraction = number(j, "coupling", "max_lost_fraction", c.max_lost_fraction);
+  // No value means "first and last only": 0 would read as "every step" to some and "never" to others.
+  if (j.contains("snapshot_every_s")) {
+    if (!j.at("snapshot_every_s").is_number() || !(j.at("snapshot_every_s").get<double>() > 0))
+      throw Error("coupling.snapshot_every_s must be a number of seconds > 0 (leave it out for the first and last "
+                  "snapshots only), got " + j.at("snapshot_every_s").dump());
+    c.snapshot_every_s = number(j, "coupling", "snapshot_every_s");
+  }
   c.coupled.validate();
 }
 

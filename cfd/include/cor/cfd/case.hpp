@@ -31,6 +31,8 @@ struct CfdCase {
   double average_from_s = 0;     // coupled time at which the averaging window opens
   long series_every = 10;        // gas steps between time-series rows
   double max_lost_fraction = 0.01;  // particles leaving through the outlet beyond this: an error
+  // Coupled time between HDF5 snapshots (coupling.snapshot_every_s); none: the first and last only.
+  std::optional<double> snapshot_every_s;
   ProfileSpec profiles;
 };
 

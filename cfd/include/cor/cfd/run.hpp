@@ -1,16 +1,19 @@
 #pragma once
 // Runs a CFD-DEM case: the DEM part settles without gas, then gas and particles run coupled. Outputs in the
 // output folder: series.csv (bed height, expansion, pressure drop, kinetic energies per particle, step
-// ratio, pressure-solve iterations, particles lost), profiles.csv (time-averaged vertical particle velocity
-// across the width at each profile height, central slab in depth), summary.json, pressure_drop.png,
-// profiles.png and settled.csv (the bed after settling, a positions file for `insert: file`). Every file
+// ratio, pressure-solve iterations, particles lost), profiles.csv (time-averaged vertical particle velocity,
+// gas void fraction and gas vertical velocity across the width at each profile height, central slab in
+// depth), summary.json, pressure_drop.png, profiles.png, gas_profiles.png, settled.csv (the bed after
+// settling, a positions file for `insert: file`) and the HDF5 + XDMF snapshots (snapshot.hpp). Every file
 // is written atomically; when the run fails (a solver error, too many particles lost through the outlet)
-// the series and summary so far are written, the summary says "failed" with the reason, and the error is
-// rethrown.
+// the series, profiles, snapshots and summary so far are written, the summary says "failed" with the
+// reason, and the error is rethrown.
+#include <array>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "cor/cfd/case.hpp"
 
@@ -22,6 +25,36 @@ struct CfdRunOptions {
 };
 
 nlohmann::json run_cfd_case(const CfdCase& c, const CfdRunOptions& options);
+
+// Time-averaged gas void fraction and interstitial vertical velocity in the particle profile's regions
+// (VelocityProfile: slabs at the profile heights, bins across the width, the central slab in depth). A
+// region's value at one instant is the volume mean of the cell values over it (each cell weighted by the
+// volume it shares with the region), so that it does not depend on where the cell centres fall; the time
+// average is over the accumulated instants (every gas step in the window, as for the particles).
+class GasProfile {
+ public:
+  // Throws cor::Error as VelocityProfile does for a bad spec.
+  GasProfile(const ProfileSpec& spec, const Grid& grid);
+  void accumulate(const GasSolver& gas);
+  // NaN when the region lies outside the grid or nothing was accumulated.
+  double mean_void_fraction(size_t height, int bin) const;
+  double mean_vz(size_t height, int bin) const;
+  long samples() const { return samples_; }
+
+ private:
+  struct Share {
+    Index3 cell;
+    double weight;  // overlap volume over the region's volume inside the grid
+  };
+  // The cells a box overlaps, each with its share of the overlapped volume.
+  static std::vector<Share> shares_of(const Grid& grid, const std::array<double, 3>& lo, const std::array<double, 3>& hi);
+  double mean(const std::vector<double>& sums, size_t height, int bin) const;
+
+  int bins_;
+  std::vector<std::vector<Share>> regions_;  // [height * bins + bin]
+  std::vector<double> eps_sum_, vz_sum_;
+  long samples_ = 0;
+};
 
 // A case file run from the command line: `cor cfd run CASE` and `cor dem run CASE` (for a case with a gas
 // section) both come here, so the two commands cannot drift apart.
@@ -41,5 +74,30 @@ bool is_cfd_case_file(const std::filesystem::path& case_file);
 // Loads, runs (run_cfd_case), writes the summary copy and prints the one-line report. Throws like
 // run_cfd_case: a failed run has written its outputs first.
 nlohmann::json run_cfd_case_file(const CaseFileRun& run);
+
+// `cor cfd compare`: the case once per restitution, each run a `cor cfd run` process of its own (an error
+// or a crash in one leaves the others going) in OUT/<run name>, `jobs` at a time; then OUT/comparison.csv,
+// comparison.md and comparison_profiles_z<H>m.png (one per profile height) from the runs' summaries and
+// profiles. A run whose summary says ok and whose inputs (the case file's JSON, the restitution) are those
+// recorded in its folder's compare_input.json is reused, not run again.
+struct RestitutionComparison {
+  std::filesystem::path case_file, out_dir;
+  std::vector<std::string> restitutions;  // as parse_restitution_list returns them
+  int jobs = 1;
+  int threads = 0;  // > 0: DEM threads per run (the case's otherwise)
+  bool quiet = false;
+  std::filesystem::path program;  // the cor executable that runs each case
+};
+
+// "constant:0.97,table" -> {"constant:0.97", "table"}, each checked by loading the case with it: a
+// malformed, out-of-range or repeated one throws UsageError naming it. Errors of the case itself throw
+// cor::Error.
+std::vector<std::string> parse_restitution_list(const std::string& list, const std::filesystem::path& case_file);
+// The run's folder name: "constant:0.97" -> "constant_0.97".
+std::string restitution_run_name(const std::string& restitution);
+
+// Runs (or reuses) every run and writes the table. Returns its rows (the comparison.csv fields as JSON);
+// throws cor::Error naming every failed run, once the table (failed rows included) is written.
+nlohmann::json compare_restitutions(const RestitutionComparison& comparison);
 
 }  // namespace cor::cfd

@@ -1,0 +1,20 @@
+#pragma once
+// The options `cor dem run` and `cor cfd run` share. Both run a case file through cfd::CaseFileRun when
+// it has a gas section, so they take the same case, output, summary, thread and quiet options, defined
+// once here.
+#include <CLI/CLI.hpp>
+#include <string>
+
+#include "cor/cfd/run.hpp"
+
+inline CLI::App* add_case_run_command(CLI::App& parent, const std::string& help, const std::string& out_help,
+                                      cor::cfd::CaseFileRun& run) {
+  CLI::App* cmd = parent.add_subcommand("run", help);
+  cmd->add_option("case", run.case_file, "case file")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--summary", run.summary, "also write the summary JSON here");
+  cmd->add_option("--out", run.out_dir, out_help);
+  cmd->add_option("--threads", run.threads,
+                  "DEM threads (default: the case's; 0 there = auto: all cores, or one when probing finds that faster)");
+  cmd->add_flag("--quiet", run.quiet, "no progress, no report");
+  return cmd;
+}
