@@ -30,7 +30,7 @@ cv::Mat to_float_grey(const cv::Mat& frame, double full_scale) {
   return out;
 }
 
-std::optional<double> find_plate_row(const cv::Mat& background) {
+std::optional<double> find_plate_row(const cv::Mat& background, double grey_units) {
   cv::Mat row_means;
   cv::reduce(background, row_means, 1, cv::REDUCE_AVG, CV_64F);
   const int rows = background.rows;
@@ -38,7 +38,7 @@ std::optional<double> find_plate_row(const cv::Mat& background) {
   int best_row = -1;
   double best_step = 0;
   for (int r = std::max(1, rows / 3); r < rows; ++r) {
-    double step = std::abs(row_means.at<double>(r) - row_means.at<double>(r - 1));
+    double step = grey_units * std::abs(row_means.at<double>(r) - row_means.at<double>(r - 1));
     steps.push_back(step);
     if (step > best_step) best_step = step, best_row = r;
   }
@@ -58,9 +58,10 @@ double median_of(std::vector<float>& values) {
   return *mid;
 }
 
-double otsu_level(const cv::Mat& image_float) {
+// Otsu's level, in grey levels, of an image whose values are `grey_units` grey levels each.
+double otsu_level(const cv::Mat& image, double grey_units = 1.0) {
   cv::Mat as8;
-  image_float.convertTo(as8, CV_8U);
+  image.convertTo(as8, CV_8U, grey_units);
   cv::Mat ignored;
   return cv::threshold(as8, ignored, 0, 255, cv::THRESH_BINARY | cv::THRESH_OTSU);
 }
@@ -200,6 +201,14 @@ decltype(auto) with_pixel_type(const cv::Mat& image, F&& f) {
   throw Error("internal: frames must be 8- or 16-bit integer or float");
 }
 
+// The same for a pair of images (a frame and its reference), each of its own pixel type.
+template <typename F>
+decltype(auto) with_pixel_types(const cv::Mat& a, const cv::Mat& b, F&& f) {
+  return with_pixel_type(a, [&](auto pixel_a) {
+    return with_pixel_type(b, [&](auto pixel_b) { return f(pixel_a, pixel_b); });
+  });
+}
+
 cv::Mat block_means_of(const cv::Mat& image, const cv::Rect& region, int block, float scale) {
   return with_pixel_type(image, [&](auto pixel) { return block_means<decltype(pixel)>(image, region, block, scale); });
 }
@@ -207,13 +216,17 @@ cv::Mat block_means_of(const cv::Mat& image, const cv::Rect& region, int block, 
 
 Detector::Detector(cv::Mat background, DetectOptions options, double full_scale)
     : background_(std::move(background)), options_(std::move(options)), to_grey_units_(255.0 / full_scale) {
-  if (background_.empty() || background_.type() != CV_32F) throw Error("internal: background must be CV_32F");
-  plate_y_ = options_.plate_y_px ? options_.plate_y_px : find_plate_row(background_);
+  const int type = background_.type();
+  if (background_.empty() || (type != CV_32F && type != CV_8U && type != CV_16U))
+    throw Error("internal: the reference must be one channel of float, 8- or 16-bit pixels");
+  const double units = grey_units(background_);
+  plate_y_ = options_.plate_y_px ? options_.plate_y_px : find_plate_row(background_, units);
   if (plate_y_ && (*plate_y_ <= 0 || *plate_y_ > background_.rows))
     throw UsageError("--plate-y " + std::to_string(*plate_y_) + " is outside the image (0.." +
                      std::to_string(background_.rows) + ")");
-  background_level_ = otsu_level(background_);
-  background_coarse_ = block_means_of(background_, cv::Rect(0, 0, background_.cols, background_.rows), kCoarse, 1.0f);
+  if (options_.mode == DetectionMode::thesis) background_level_ = otsu_level(background_, units);
+  background_coarse_ = block_means_of(background_, cv::Rect(0, 0, background_.cols, background_.rows), kCoarse,
+                                      static_cast<float>(units));
 }
 
 cv::Mat Detector::region_as_float(const cv::Mat& frame, const cv::Rect& region) const {
@@ -224,18 +237,20 @@ cv::Mat Detector::region_as_float(const cv::Mat& frame, const cv::Rect& region) 
 }
 
 namespace {
-template <typename Pixel>
+template <typename Pixel, typename Reference>
 void gain_samples(const cv::Mat& frame, const cv::Mat& background, const std::vector<int>& rows, double scale,
-                  std::vector<float>& out) {
+                  double reference_scale, std::vector<float>& out) {
   // 250 ratios give the light gain to 0.12% (the median of N ratios of noise sigma s scatters by
   // 1.25 s / sqrt(N); s ~ 1.5% for 3 grey levels of noise on 200), a few tenths of a grey level: a
   // particle crossing a sampled row is an outlier that the median ignores.
   const int step = std::max(1, static_cast<int>(frame.cols * rows.size() / 250));
   for (int y : rows) {
     const Pixel* f = frame.ptr<Pixel>(y);
-    const float* b = background.ptr<float>(y);
-    for (int x = step / 2; x < frame.cols; x += step)
-      if (b[x] > 10) out.push_back(static_cast<float>(f[x] * scale / b[x]));
+    const Reference* b = background.ptr<Reference>(y);
+    for (int x = step / 2; x < frame.cols; x += step) {
+      const double reference = b[x] * reference_scale;
+      if (reference > 10) out.push_back(static_cast<float>(f[x] * scale / reference));
+    }
   }
 }
 }  // namespace
@@ -249,8 +264,9 @@ double Detector::light_gain(const cv::Mat& frame, const cv::Rect& region) const 
   for (int k = 0; k < count; ++k) rows.push_back(region.y + (2 * k + 1) * region.height / (2 * count));
   std::vector<float> ratios;
   ratios.reserve(300);
-  with_pixel_type(frame, [&](auto pixel) {
-    gain_samples<decltype(pixel)>(frame, background_, rows, grey_units(frame), ratios);
+  with_pixel_types(frame, background_, [&](auto pixel, auto reference) {
+    gain_samples<decltype(pixel), decltype(reference)>(frame, background_, rows, grey_units(frame),
+                                                       grey_units(background_), ratios);
   });
   double gain = median_of(ratios);
   return gain > 0.2 && gain < 5 ? gain : 1.0;
@@ -273,14 +289,16 @@ std::vector<cv::Range> Detector::rows_needed(const std::optional<cv::Rect>& wind
 
 namespace {
 // |frame * scale - background| over `region`, in one pass (no float copy of the frame).
-template <typename Pixel>
-cv::Mat scaled_absdiff(const cv::Mat& frame, const cv::Mat& background, const cv::Rect& region, float scale) {
+template <typename Pixel, typename Reference>
+cv::Mat scaled_absdiff(const cv::Mat& frame, const cv::Mat& background, const cv::Rect& region, float scale,
+                       float reference_scale) {
   cv::Mat out(region.size(), CV_32F);
   for (int y = 0; y < region.height; ++y) {
     const Pixel* f = frame.ptr<Pixel>(region.y + y) + region.x;
-    const float* b = background.ptr<float>(region.y + y) + region.x;
+    const Reference* b = background.ptr<Reference>(region.y + y) + region.x;
     float* o = out.ptr<float>(y);
-    for (int x = 0; x < region.width; ++x) o[x] = std::abs(static_cast<float>(f[x]) * scale - b[x]);
+    for (int x = 0; x < region.width; ++x)
+      o[x] = std::abs(static_cast<float>(f[x]) * scale - static_cast<float>(b[x]) * reference_scale);
   }
   return out;
 }
@@ -288,8 +306,9 @@ cv::Mat scaled_absdiff(const cv::Mat& frame, const cv::Mat& background, const cv
 
 cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region) const {
   const auto scale = static_cast<float>(grey_units(frame) / light_gain(frame, region));
-  return with_pixel_type(frame, [&](auto pixel) {
-    return scaled_absdiff<decltype(pixel)>(frame, background_, region, scale);
+  const auto reference_scale = static_cast<float>(grey_units(background_));
+  return with_pixel_types(frame, background_, [&](auto pixel, auto reference) {
+    return scaled_absdiff<decltype(pixel), decltype(reference)>(frame, background_, region, scale, reference_scale);
   });
 }
 
@@ -308,7 +327,7 @@ double Detector::threshold_for(const cv::Mat& diff) const {
 cv::Mat Detector::binary_thesis(const cv::Mat& raw, const cv::Rect& region) const {
   const cv::Mat frame = region_as_float(raw, cv::Rect(0, 0, raw.cols, raw.rows));
   double level = options_.threshold ? *options_.threshold : otsu_level(frame);
-  cv::Mat frame_bin = frame(region) > level, ref_bin = background_(region) > background_level_;
+  cv::Mat frame_bin = frame(region) > level, ref_bin = background_(region) > background_level_ / grey_units(background_);
   cv::Mat diff;
   cv::absdiff(frame_bin, ref_bin, diff);
   return diff;

@@ -186,27 +186,27 @@ cv::Mat median_background(const FrameSource& source, int count) {
     }
   });
   if (band_unreadable) throw Error(source.description() + ": no readable frame for part of the median background");
-  return to_float_grey(median, source.full_scale());
+  return median;
 }
 
 // Each row replaced by its median: a reference for a back-lit view whose particle never leaves its
 // place by more than its size but covers less than half of each row (the plate's rows stay as they are).
+// Of the frame's own pixel type: the median is one of the row's values.
 cv::Mat row_median_reference(const cv::Mat& frame) {
-  cv::Mat out(frame.size(), CV_32F);
-  std::vector<float> row(static_cast<size_t>(frame.cols));
+  cv::Mat out(frame.size(), frame.type()), row;
   for (int y = 0; y < frame.rows; ++y) {
-    const float* in = frame.ptr<float>(y);
-    std::copy(in, in + frame.cols, row.begin());
-    std::nth_element(row.begin(), row.begin() + row.size() / 2, row.end());
-    out.row(y).setTo(row[row.size() / 2]);
+    frame.row(y).convertTo(row, CV_32F);
+    auto* values = row.ptr<float>();
+    std::nth_element(values, values + frame.cols / 2, values + frame.cols);
+    out.row(y).setTo(values[frame.cols / 2]);
   }
   return out;
 }
 
-bool shows_particle(const cv::Mat& reference, const cv::Mat& frame, const DetectOptions& options) {
+bool shows_particle(const cv::Mat& reference, const cv::Mat& frame, const DetectOptions& options, double full_scale) {
   DetectOptions probe = options;
   probe.mode = DetectionMode::subtract_then_threshold;
-  return Detector(reference, probe).detect(frame).found;
+  return Detector(reference, probe, full_scale).detect(frame).found;
 }
 
 // The first frame is the reference only if it is blank: a particle in it (compared with the median of
@@ -214,17 +214,19 @@ bool shows_particle(const cv::Mat& reference, const cv::Mat& frame, const Detect
 // particle moves less than its size, so that the median still holds it; then the first frame's
 // row medians are.
 cv::Mat automatic_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
-  cv::Mat first = to_float_grey(source.read(0), source.full_scale());
+  const double full_scale = source.full_scale();
+  cv::Mat first = source.read(0);
   if (source.size() < 5) return first;
   // A quick median of 7 frames is enough to see whether the first frame shows the particle (and is
   // freed before the full median: memory touched for the first time is dear on virtual machines).
   const bool first_is_blank = [&] {
     const cv::Mat probe_reference = median_background(source, 7);
-    return probe_reference.size() != first.size() || !shows_particle(probe_reference, first, options.detect);
+    return probe_reference.size() != first.size() || probe_reference.type() != first.type() ||
+           !shows_particle(probe_reference, first, options.detect, full_scale);
   }();
   if (first_is_blank) return first;
   cv::Mat median = median_background(source, options.median_frames);
-  if (!shows_particle(row_median_reference(median), median, options.detect)) {
+  if (!shows_particle(row_median_reference(median), median, options.detect, full_scale)) {
     warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +
                        std::to_string(std::min<size_t>(options.median_frames, source.size())) + " frames");
     return median;
@@ -239,11 +241,11 @@ cv::Mat build_background(const FrameSource& source, const TrackOptions& options,
     case BackgroundKind::automatic:
       return automatic_background(source, options, warnings);
     case BackgroundKind::first_frame:
-      return to_float_grey(source.read(0), source.full_scale());
+      return source.read(0);
     case BackgroundKind::median:
       return median_background(source, options.median_frames);
     case BackgroundKind::row_median:
-      return row_median_reference(to_float_grey(source.read(0), source.full_scale()));
+      return row_median_reference(source.read(0));
     case BackgroundKind::file: {
       cv::Mat image = image_io::read(options.background_file, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
       image = to_single_channel(image, options.background_file.string());

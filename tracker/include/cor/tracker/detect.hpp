@@ -58,13 +58,14 @@ struct DetectOptions {
 cv::Mat to_float_grey(const cv::Mat& frame, double full_scale);
 
 // The plate's surface: the strongest horizontal edge in the lower two thirds of the reference frame,
-// or nothing when no edge stands out.
-std::optional<double> find_plate_row(const cv::Mat& background);
+// or nothing when no edge stands out. `grey_units`: grey levels (8-bit units) per pixel value.
+std::optional<double> find_plate_row(const cv::Mat& background, double grey_units = 1.0);
 
 class Detector {
  public:
-  // `background` in float 8-bit units; frames given to detect() may be CV_32F in the same units, or the
-  // source's raw CV_8U/CV_16U pixels with full scale `full_scale` (only the searched region is converted).
+  // `background` (the reference) and the frames given to detect() are each either CV_32F in 8-bit grey
+  // units or the source's raw CV_8U/CV_16U pixels with full scale `full_scale`; only the searched
+  // region is converted. A raw reference is a quarter of the memory of a float one.
   Detector(cv::Mat background, DetectOptions options, double full_scale = 255.0);
   // `window`: search only there (empty: the whole frame). `predicted`: prefer the blob nearest to it.
   Detection detect(const cv::Mat& frame, const std::optional<cv::Rect>& window = std::nullopt,
