@@ -10,6 +10,7 @@
 
 #include "cor/tracker/components.hpp"
 #include "cor/tracker/detect.hpp"
+#include "cor/tracker/masks.hpp"
 
 using namespace cor::tracker;
 
@@ -172,6 +173,33 @@ TEST(Components, SamePartitionAsOpenCv) {
         EXPECT_EQ(c.box, cv::Rect(stats.at<int>(b, cv::CC_STAT_LEFT), stats.at<int>(b, cv::CC_STAT_TOP),
                                   stats.at<int>(b, cv::CC_STAT_WIDTH), stats.at<int>(b, cv::CC_STAT_HEIGHT)));
       }
+    }
+  }
+}
+
+// Reference: OpenCV's cv::erode (3x3 square), cv::dilate (5x5 ellipse) and cv::floodFill from outside
+// (the holes), each with its default border, on random masks of several densities and sizes, including
+// masks set up to their edges (where the two borders differ: outside set for erode, unset for dilate).
+TEST(Masks, SameAsOpenCvMorphology) {
+  std::mt19937 rng(11);
+  const cv::Mat ellipse = cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5});
+  for (double density : {0.2, 0.5, 0.8, 0.97}) {
+    for (int trial = 0; trial < 5; ++trial) {
+      cv::Mat mask(1 + 9 * trial, 23 - 4 * trial, CV_8U);
+      std::bernoulli_distribution on(density);
+      for (int y = 0; y < mask.rows; ++y)
+        for (int x = 0; x < mask.cols; ++x) mask.at<uchar>(y, x) = on(rng) ? 255 : 0;
+      cv::Mat eroded, dilated;
+      cv::erode(mask, eroded, cv::Mat());
+      cv::dilate(mask, dilated, ellipse);
+      cv::Mat outside;
+      cv::copyMakeBorder(mask, outside, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);
+      cv::floodFill(outside, cv::Point(0, 0), 255);
+      const cv::Mat holes = outside(cv::Rect(1, 1, mask.cols, mask.rows)) == 0;
+      const std::string where = "density " + std::to_string(density) + " trial " + std::to_string(trial);
+      EXPECT_EQ(cv::countNonZero(erode_square3(mask) != eroded), 0) << where;
+      EXPECT_EQ(cv::countNonZero(dilate_ellipse5(mask) != dilated), 0) << where;
+      EXPECT_EQ(cv::countNonZero(enclosed_holes(mask) != holes), 0) << where;
     }
   }
 }

@@ -7,6 +7,7 @@
 
 #include "cor/common/error.hpp"
 #include "cor/tracker/components.hpp"
+#include "cor/tracker/masks.hpp"
 
 namespace cor::tracker {
 
@@ -77,26 +78,64 @@ struct Blob {
 Blob describe_blob(const cv::Mat& labels, int label, const cv::Rect& box, bool fill_holes) {
   Blob blob;
   blob.box = box;
-  cv::Mat mask = labels(box) == label;
-  blob.filled = mask.clone();
-  blob.holes = cv::Mat::zeros(mask.size(), CV_8U);
-  if (fill_holes) {
-    cv::Mat outside;
-    cv::copyMakeBorder(mask, outside, 1, 1, 1, 1, cv::BORDER_CONSTANT, 0);
-    cv::floodFill(outside, cv::Point(0, 0), 255);  // everything reachable from outside the blob
-    cv::Mat reached = outside(cv::Rect(1, 1, mask.cols, mask.rows));
-    blob.holes = reached == 0;
-    blob.filled = mask | blob.holes;
+  blob.filled.create(box.size(), CV_8U);
+  for (int y = 0; y < box.height; ++y) {
+    const int* l = labels.ptr<int>(box.y + y) + box.x;
+    uchar* f = blob.filled.ptr<uchar>(y);
+    for (int x = 0; x < box.width; ++x) f[x] = l[x] == label ? 255 : 0;
   }
-  blob.area = cv::countNonZero(blob.filled);
+  blob.holes = fill_holes ? enclosed_holes(blob.filled) : cv::Mat::zeros(box.size(), CV_8U);
+  if (fill_holes) blob.filled |= blob.holes;
+  double sx = 0, sy = 0;
+  for (int y = 0; y < box.height; ++y) {
+    const uchar* f = blob.filled.ptr<uchar>(y);
+    for (int x = 0; x < box.width; ++x)
+      if (f[x]) blob.area += 1, sx += x, sy += y;
+  }
   std::vector<std::vector<cv::Point>> contours;
-  cv::findContours(blob.filled.clone(), contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::findContours(blob.filled, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);  // leaves its input as it was
   double perimeter = 0;
   for (const auto& c : contours) perimeter = std::max(perimeter, cv::arcLength(c, true));
   blob.circularity = perimeter > 0 ? std::min(1.0, 4 * M_PI * blob.area / (perimeter * perimeter)) : 0;
-  cv::Moments m = cv::moments(blob.filled, true);
-  blob.centre = m.m00 > 0 ? cv::Point2d(box.x + m.m10 / m.m00, box.y + m.m01 / m.m00) : cv::Point2d(box.x, box.y);
+  blob.centre = blob.area > 0 ? cv::Point2d(box.x + sx / blob.area, box.y + sy / blob.area) : cv::Point2d(box.x, box.y);
   return blob;
+}
+
+// Per-pixel weights of a blob over `outer` (the blob's box and a margin): its share of the particle's
+// contrast, clamped to [0, 1], zero beyond a 5x5 dilation of the blob, one in its filled holes and its
+// 3x3-eroded interior; the thesis mode weighs the filled blob's pixels 1.
+cv::Mat blob_weights(const cv::Mat& filled, const cv::Mat& holes, const cv::Mat& diff, bool thesis) {
+  cv::Mat weights(filled.size(), CV_64F);
+  if (thesis) {
+    for (int y = 0; y < filled.rows; ++y)
+      for (int x = 0; x < filled.cols; ++x) weights.at<double>(y, x) = filled.at<uchar>(y, x) * (1.0 / 255);
+    return weights;
+  }
+  const cv::Mat eroded = erode_square3(filled), dilated = dilate_ellipse5(filled);
+  // The particle's contrast: the median over (at most ~250 of) its interior pixels.
+  std::vector<float> interior;
+  const int every = std::max(1, cv::countNonZero(filled) / 250);
+  int seen = 0;
+  for (int y = 0; y < filled.rows; ++y)
+    for (int x = 0; x < filled.cols; ++x)
+      if (eroded.at<uchar>(y, x) && !holes.at<uchar>(y, x) && seen++ % every == 0)
+        interior.push_back(diff.at<float>(y, x));
+  const double scale = 1.0 / std::max(1e-3, median_of(interior));
+  for (int y = 0; y < filled.rows; ++y) {
+    const float* d = diff.ptr<float>(y);
+    double* w = weights.ptr<double>(y);
+    for (int x = 0; x < filled.cols; ++x) {
+      // The interior is solid particle: weight 1 there keeps the diameter measure exact for shaded or
+      // transparent particles whose inside is not uniformly dark.
+      if (eroded.at<uchar>(y, x) || holes.at<uchar>(y, x))
+        w[x] = 1;
+      else if (!dilated.at<uchar>(y, x))
+        w[x] = 0;
+      else
+        w[x] = std::clamp(static_cast<double>(d[x]) * scale, 0.0, 1.0);
+    }
+  }
+  return weights;
 }
 
 // Intensity-weighted centroid and blur-immune diameter of a blob. Each pixel's weight is its share of
@@ -109,33 +148,7 @@ void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool 
   cv::Rect inner(blob.box.x - outer.x, blob.box.y - outer.y, blob.box.width, blob.box.height);
   blob.filled.copyTo(filled(inner));
   blob.holes.copyTo(holes(inner));
-
-  cv::Mat weights;
-  if (thesis) {
-    filled.convertTo(weights, CV_64F, 1.0 / 255);
-  } else {
-    cv::Mat eroded, dilated;
-    cv::erode(filled, eroded, cv::Mat());
-    cv::dilate(filled, dilated, cv::getStructuringElement(cv::MORPH_ELLIPSE, {5, 5}));
-    // The particle's contrast: the median over (at most ~250 of) its interior pixels.
-    std::vector<float> interior;
-    cv::Mat d_outer = diff(outer);
-    const int every = std::max(1, static_cast<int>(blob.area / 250));
-    int seen = 0;
-    for (int y = 0; y < outer.height; ++y)
-      for (int x = 0; x < outer.width; ++x)
-        if (eroded.at<uchar>(y, x) && !holes.at<uchar>(y, x) && seen++ % every == 0)
-          interior.push_back(d_outer.at<float>(y, x));
-    double contrast = std::max(1e-3, median_of(interior));
-    d_outer.convertTo(weights, CV_64F, 1.0 / contrast);
-    cv::min(weights, 1.0, weights);
-    cv::max(weights, 0.0, weights);
-    weights.setTo(0, dilated == 0);
-    weights.setTo(1, holes);
-    // The interior is solid particle: weight 1 there keeps the diameter measure exact for shaded or
-    // transparent particles whose inside is not uniformly dark.
-    weights.setTo(1, eroded);
-  }
+  const cv::Mat weights = blob_weights(filled, holes, diff(outer), thesis);
   double sw = 0, sx = 0, sy = 0;
   for (int y = 0; y < weights.rows; ++y) {
     const double* w = weights.ptr<double>(y);
