@@ -86,18 +86,20 @@ Blob describe_blob(const cv::Mat& labels, int label, const cv::Rect& box, bool f
   }
   blob.holes = fill_holes ? enclosed_holes(blob.filled) : cv::Mat::zeros(box.size(), CV_8U);
   if (fill_holes) blob.filled |= blob.holes;
-  double sx = 0, sy = 0;
+  long area = 0, sx = 0, sy = 0;  // integers: exact, and kept in registers
   for (int y = 0; y < box.height; ++y) {
     const uchar* f = blob.filled.ptr<uchar>(y);
     for (int x = 0; x < box.width; ++x)
-      if (f[x]) blob.area += 1, sx += x, sy += y;
+      if (f[x]) ++area, sx += x, sy += y;
   }
+  blob.area = static_cast<double>(area);
   std::vector<std::vector<cv::Point>> contours;
   cv::findContours(blob.filled, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);  // leaves its input as it was
   double perimeter = 0;
   for (const auto& c : contours) perimeter = std::max(perimeter, cv::arcLength(c, true));
   blob.circularity = perimeter > 0 ? std::min(1.0, 4 * M_PI * blob.area / (perimeter * perimeter)) : 0;
-  blob.centre = blob.area > 0 ? cv::Point2d(box.x + sx / blob.area, box.y + sy / blob.area) : cv::Point2d(box.x, box.y);
+  blob.centre = area > 0 ? cv::Point2d(box.x + static_cast<double>(sx) / blob.area, box.y + static_cast<double>(sy) / blob.area)
+                         : cv::Point2d(box.x, box.y);
   return blob;
 }
 

@@ -60,8 +60,25 @@ cv::Mat dilate_ellipse5(const cv::Mat& mask) {
   return out;
 }
 
+namespace {
+// A hole lies between two set pixels of its row: without such a gap in any row there is none (the
+// usual case, a solid blob), and no flood is needed.
+bool has_gap_in_a_row(const cv::Mat& mask) {
+  for (int y = 0; y < mask.rows; ++y) {
+    const uchar* row = mask.ptr<uchar>(y);
+    int first = 0, last = mask.cols - 1;
+    while (first <= last && !row[first]) ++first;
+    while (last > first && !row[last]) --last;
+    for (int x = first + 1; x < last; ++x)
+      if (!row[x]) return true;
+  }
+  return false;
+}
+}  // namespace
+
 cv::Mat enclosed_holes(const cv::Mat& mask) {
   CV_Assert(mask.type() == CV_8U);
+  if (!has_gap_in_a_row(mask)) return cv::Mat::zeros(mask.size(), CV_8U);
   // A one-pixel frame of unset pixels around the mask, flooded from its corner.
   const int w = mask.cols + 2, h = mask.rows + 2;
   std::vector<uchar> reached(static_cast<size_t>(w) * h, 0);
