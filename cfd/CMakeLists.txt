@@ -6,6 +6,7 @@ add_library(cfd
   src/gas.cpp
   src/drag.cpp
   src/solver.cpp
+  src/pressure.cpp
   src/coupling.cpp
   src/coupled.cpp
   src/case.cpp
