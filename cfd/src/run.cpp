@@ -88,7 +88,14 @@ class Recorder {
     plot_profiles(dir);
   }
 
+  // Window statistics are null (NaN) when the window saw no sample (a run failing before it opened): a 0
+  // would read as a measurement.
   json summary() const {
+    const double none = std::nan("");
+    if (w_.dp.n == 0)
+      return {{"bed_expansion_ratio", none}, {"settled_bed_height_m", h0_}, {"dp_mean_Pa", none}, {"dp_std_Pa", none},
+              {"bed_weight_per_area_Pa", weight_}, {"ke_translational_J", none}, {"ke_rotational_J", none},
+              {"window_samples", 0}, {"settled_solid_fraction", solid_fraction0_}};
     return {{"bed_expansion_ratio", w_.height.mean / h0_},
             {"settled_bed_height_m", h0_},
             {"bed_height_m", w_.height.mean},
@@ -165,26 +172,26 @@ class Recorder {
   void plot_profiles(const std::filesystem::path& dir) const {
     if (profile_.samples() == 0) return;
     Plot plot("Time-averaged vertical particle velocity", "x (m)", "v_z (m/s)");
-    add_profile_lines(plot, "", [&](size_t h, int b) { return profile_.mean_vz(h, b); });
+    add_profile_lines(plot, [&](size_t h, int b) { return profile_.mean_vz(h, b); });
     plot.horizontal_line(0, palette(7));
     plot.save_png(dir / "profiles.png");
-    Plot gas("Time-averaged gas: void fraction (solid), interstitial v_z / 10 m/s (dashed)", "x (m)",
-             "void fraction; v_z / (10 m/s)");
-    add_profile_lines(gas, "eps", [&](size_t h, int b) { return gas_profile_.mean_void_fraction(h, b); });
-    add_profile_lines(gas, "v_z/10", [&](size_t h, int b) { return gas_profile_.mean_vz(h, b) / 10; }, true);
+    Plot eps("Time-averaged gas void fraction", "x (m)", "void fraction");
+    add_profile_lines(eps, [&](size_t h, int b) { return gas_profile_.mean_void_fraction(h, b); });
+    eps.save_png(dir / "gas_void_fraction_profiles.png");
+    Plot gas("Time-averaged interstitial vertical gas velocity", "x (m)", "u_z (m/s)");
+    add_profile_lines(gas, [&](size_t h, int b) { return gas_profile_.mean_vz(h, b); });
     gas.horizontal_line(0, palette(7));
-    gas.save_png(dir / "gas_profiles.png");
+    gas.save_png(dir / "gas_velocity_profiles.png");
   }
 
   // One line per profile height, skipping bins without a value.
   template <class Value>
-  void add_profile_lines(Plot& plot, const std::string& what, Value value, bool dashed = false) const {
+  void add_profile_lines(Plot& plot, Value value) const {
     for (size_t h = 0; h < c_.profiles.heights_m.size(); ++h) {
       std::vector<double> x, v;
       for (int b = 0; b < c_.profiles.bins; ++b)
         if (std::isfinite(value(h, b))) x.push_back(profile_.bin_centre(b)), v.push_back(value(h, b));
-      const std::string label = (what.empty() ? "" : what + ", ") + "z = " + format_sig(c_.profiles.heights_m[h], 3) + " m";
-      plot.line(x, v, palette(h), label, 2, dashed);
+      plot.line(x, v, palette(h), "z = " + format_sig(c_.profiles.heights_m[h], 3) + " m");
     }
   }
 
@@ -402,6 +409,7 @@ namespace cor::cfd {
 namespace {
 
 namespace fs = std::filesystem;
+using nlohmann::ordered_json;
 
 // One run of the comparison and what became of it.
 struct ComparedRun {
@@ -491,10 +499,10 @@ const char* kScalarColumns[] = {"bed_expansion_ratio", "dp_mean_Pa",        "dp_
 
 // The table: one row per run, its numbers the run's summary.json values (profiles: centre and wall vy per
 // height).
-json comparison_rows(const std::vector<ComparedRun>& runs, const std::vector<double>& heights) {
-  json rows = json::array();
+ordered_json comparison_rows(const std::vector<ComparedRun>& runs, const std::vector<double>& heights) {
+  ordered_json rows = ordered_json::array();
   for (const ComparedRun& r : runs) {
-    json row = {{"run", r.name}, {"restitution", r.restitution}, {"status", r.error.empty() ? "ok" : "failed"},
+    ordered_json row = {{"run", r.name}, {"restitution", r.restitution}, {"status", r.error.empty() ? "ok" : "failed"},
                 {"reused", r.reused}};
     for (const char* key : kScalarColumns) row[key] = field(r.summary, key);
     for (size_t h = 0; h < heights.size(); ++h) {
@@ -513,17 +521,17 @@ json comparison_rows(const std::vector<ComparedRun>& runs, const std::vector<dou
   return rows;
 }
 
-std::string as_text(const json& value) {
+std::string as_text(const ordered_json& value) {
   return value.is_string() ? value.get<std::string>() : value.is_boolean() ? (value.get<bool>() ? "yes" : "no") : value.dump();
 }
 
-void save_comparison_csv(const fs::path& path, const json& rows) {
+void save_comparison_csv(const fs::path& path, const ordered_json& rows) {
   std::vector<std::string> header;
   for (const auto& item : rows.at(0).items()) header.push_back(item.key());
   CsvWriter csv(header, {"cor cfd compare: one row per restitution; numbers are each run's summary.json values",
                          "vy_centre/vy_wall: time-averaged particle vz over the central bin(s) and the two wall bins "
                          "at each profile height (m above the floor)"});
-  for (const json& row : rows) {
+  for (const ordered_json& row : rows) {
     std::vector<std::string> fields;
     for (const std::string& key : header) fields.push_back(as_text(row[key]));
     csv.add_row(fields);
@@ -531,7 +539,7 @@ void save_comparison_csv(const fs::path& path, const json& rows) {
   csv.save(path);
 }
 
-std::string sig(const json& row, const std::string& key, int digits = 4) {
+std::string sig(const ordered_json& row, const std::string& key, int digits = 4) {
   const std::string text = row.value(key, "");
   return text.empty() ? "-" : format_sig(parse_double(text, key), digits);
 }
@@ -542,7 +550,7 @@ std::string load_average() {
   return format_sig(load[0], 3) + " / " + format_sig(load[1], 3) + " / " + format_sig(load[2], 3);
 }
 
-void save_comparison_markdown(const fs::path& path, const json& rows, const std::vector<double>& heights,
+void save_comparison_markdown(const fs::path& path, const ordered_json& rows, const std::vector<double>& heights,
                               const std::string& case_name, const std::string& load_at_start) {
   std::ostringstream md;
   md << "# Restitution comparison: " << case_name << "\n\n| run | status | expansion | dp mean (Pa) | dp std (Pa) | dp / W "
@@ -551,7 +559,7 @@ void save_comparison_markdown(const fs::path& path, const json& rows, const std:
   md << " wall (s) |\n|---|---|---|---|---|---|---|---|";
   for (size_t h = 0; h <= heights.size(); ++h) md << "---|";
   md << "\n";
-  for (const json& row : rows) {
+  for (const ordered_json& row : rows) {
     md << "| " << row["restitution"].get<std::string>() << " | " << row["status"].get<std::string>()
        << (row["reused"].get<bool>() ? " (reused)" : "") << " | " << sig(row, "bed_expansion_ratio") << " | "
        << sig(row, "dp_mean_Pa") << " | " << sig(row, "dp_std_Pa") << " | " << sig(row, "dp_over_weight", 3) << " | "
@@ -563,7 +571,7 @@ void save_comparison_markdown(const fs::path& path, const json& rows, const std:
   }
   md << "\nW: buoyant bed weight per floor area. Load average (1 / 5 / 15 min) at the start: " << load_at_start
      << "; at the end: " << load_average() << ".\n";
-  for (const json& row : rows)
+  for (const ordered_json& row : rows)
     if (!row["error"].get<std::string>().empty())
       md << "\n" << row["run"].get<std::string>() << " failed: " << row["error"].get<std::string>() << "\n";
   write_file_atomic(path, md.str());
@@ -680,20 +688,23 @@ std::vector<std::string> parse_restitution_list(const std::string& list, const f
   return specs;
 }
 
-json compare_restitutions(const RestitutionComparison& cmp) {
+ordered_json compare_restitutions(const RestitutionComparison& cmp) {
   if (cmp.restitutions.empty()) throw UsageError("compare: no restitution given");
   if (cmp.jobs < 1) throw UsageError("--jobs must be >= 1");
   ensure_directory(cmp.out_dir);
   const std::string load_at_start = load_average();
   std::vector<ComparedRun> runs;
   for (const std::string& spec : cmp.restitutions) {
-    ComparedRun r{spec, restitution_run_name(spec), cmp.out_dir / restitution_run_name(spec)};
+    ComparedRun r;
+    r.restitution = spec;
+    r.name = restitution_run_name(spec);
+    r.dir = cmp.out_dir / r.name;
     r.reused = reusable(r, run_inputs(cmp.case_file, spec));
     runs.push_back(std::move(r));
   }
   run_all(cmp, runs);
   const std::vector<double> heights = profile_heights(runs);
-  const json rows = comparison_rows(runs, heights);
+  const ordered_json rows = comparison_rows(runs, heights);
   save_comparison_csv(cmp.out_dir / "comparison.csv", rows);
   save_comparison_markdown(cmp.out_dir / "comparison.md", rows, heights, cmp.case_file.stem().string(), load_at_start);
   plot_comparison_profiles(cmp.out_dir, runs, heights);

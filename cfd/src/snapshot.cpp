@@ -104,7 +104,10 @@ void write_particle_group(hid_t file, const SnapshotData& d) {
 std::string dimensions(std::vector<size_t> dims, int components) {
   if (components > 1) dims.push_back(static_cast<size_t>(components));
   std::string s;
-  for (size_t n : dims) s += (s.empty() ? "" : " ") + std::to_string(n);
+  for (size_t n : dims) {
+    if (!s.empty()) s += ' ';
+    s += std::to_string(n);
+  }
   return s;
 }
 

@@ -91,12 +91,96 @@ TEST(CfdCase, ShortRunWritesTheContractOutputs) {
   // Buoyant weight per floor area from the case's own numbers.
   const double v = 4.0 / 3.0 * std::numbers::pi * std::pow(0.00202, 3), rho_g = c.gas.density_kg_m3();
   EXPECT_NEAR(s["bed_weight_per_area_Pa"].get<double>(), 2916 * v * (2526 - rho_g) * 9.81 / (0.088 * 0.033), 1e-6);
-  for (const char* f : {"series.csv", "profiles.csv", "summary.json", "pressure_drop.png", "profiles.png", "settled.csv"})
+  for (const char* f : {"series.csv", "profiles.csv", "summary.json", "pressure_drop.png", "profiles.png",
+                        "gas_void_fraction_profiles.png", "gas_velocity_profiles.png", "settled.csv", "snapshots.xdmf",
+                        "snapshots/snapshot_00000.h5", "snapshots/snapshot_00001.h5"})
     EXPECT_TRUE(fs::exists(out / f)) << f;
+  EXPECT_EQ(s["snapshots"], 2);  // the sample's 0.05 s interval is longer than this run: first and last
   const cor::CsvTable p = cor::read_csv(out / "profiles.csv");
   EXPECT_EQ(p.size(), 16u);  // 2 heights x 8 bins
-  EXPECT_TRUE(p.has_column("height_m") && p.has_column("x_m") && p.has_column("vy_mps"));
+  // The contract's columns first, then the particle samples and the gas.
+  EXPECT_EQ(p.header(), (std::vector<std::string>{"height_m", "x_m", "vy_mps", "samples", "void_fraction", "gas_vy_mps"}));
+  for (size_t r = 0; r < p.size(); ++r) {
+    EXPECT_GT(p.number(r, p.column("void_fraction")), 0.3);  // min_void_fraction
+    EXPECT_LE(p.number(r, p.column("void_fraction")), 1.0);
+    EXPECT_TRUE(std::isfinite(p.number(r, p.column("gas_vy_mps"))));
+  }
+  EXPECT_EQ(s["profiles"]["heights_m"], json::array({0.03, 0.05}));
+  EXPECT_EQ(s["profiles"]["centre_vy_mps"].size(), 2u);
+  EXPECT_EQ(s["profiles"]["wall_vy_mps"].size(), 2u);
+  EXPECT_DOUBLE_EQ(s["dp_over_weight"].get<double>(),
+                   s["dp_mean_Pa"].get<double>() / s["bed_weight_per_area_Pa"].get<double>());
   fs::remove_all(out);
+}
+
+TEST(CfdCase, SnapshotIntervalIsOptionalAndPositive) {
+  EXPECT_FALSE(from([] {
+                 json j = sample_json();
+                 j["coupling"].erase("snapshot_every_s");
+                 return j;
+               }())
+                   .snapshot_every_s);
+  EXPECT_DOUBLE_EQ(*from(sample_json()).snapshot_every_s, 0.05);
+  for (const json& bad : {json(0), json(-0.1), json("often"), json(true), json::array({0.1})}) {
+    json j = sample_json();
+    j["coupling"]["snapshot_every_s"] = bad;
+    try {
+      from(j);
+      ADD_FAILURE() << bad.dump() << " accepted";
+    } catch (const cor::Error& e) {
+      EXPECT_NE(std::string(e.what()).find("coupling.snapshot_every_s"), std::string::npos) << e.what();
+    }
+  }
+  json j = sample_json();
+  j["coupling"]["snapshot_every"] = 0.1;  // a typo stays an error
+  EXPECT_THROW(from(j), cor::Error);
+}
+
+// The gas profile is the volume mean over each region: a slab 16 mm high at z = 25 mm over 10 mm cells
+// takes 3, 10 and 3 mm of layers 1-3; the central 17 mm in depth takes 3.5, 10 and 3.5 mm of the three
+// rows; each of the four bins is one column of cells.
+TEST(CfdGasProfile, VolumeMeanOverTheRegionAveragedInTime) {
+  GridSpec spec;
+  spec.cells = {4, 3, 10};
+  spec.hi = {0.04, 0.03, 0.1};
+  const Grid grid(spec);
+  Boundaries inlet;
+  inlet.background_velocity_m_s = 0.5;
+  GasSolver gas(grid, GasProperties{}, inlet);
+  std::vector<double> eps(grid.cell_count());
+  for (int k = 0; k < 10; ++k)
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 4; ++i) eps[grid.cell(i, j, k)] = 0.5 + 0.01 * i + 0.02 * j + 0.04 * k;
+  gas.initialise_void_fraction(eps);
+  ProfileSpec p;
+  p.heights_m = {0.025};
+  p.slab_half_height_m = 0.008;
+  p.depth_half_width_m = 0.0085;
+  p.bins = 4;
+  GasProfile profile(p, grid);
+  const double wz[3] = {0.003, 0.010, 0.003}, wy[3] = {0.0035, 0.010, 0.0035};
+  auto region_mean = [&](int i, auto value) {
+    double sum = 0, weight = 0;
+    for (int k = 1; k <= 3; ++k)
+      for (int j = 0; j < 3; ++j) sum += wz[k - 1] * wy[j] * value(Index3{i, j, k}), weight += wz[k - 1] * wy[j];
+    return sum / weight;
+  };
+  std::vector<double> eps_expected(4, 0.0), vz_expected(4, 0.0);
+  for (int instant = 0; instant < 2; ++instant) {
+    profile.accumulate(gas);
+    for (int i = 0; i < 4; ++i) {
+      eps_expected[i] += region_mean(i, [&](const Index3& c) { return gas.void_fraction()[grid.cell(c)]; }) / 2;
+      vz_expected[i] += region_mean(i, [&](const Index3& c) { return gas.cell_velocity(c).z; }) / 2;
+    }
+    gas.step(1e-4);
+  }
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_NEAR(profile.mean_void_fraction(0, i), eps_expected[i], 1e-14) << i;
+    EXPECT_NEAR(profile.mean_vz(0, i), vz_expected[i], 1e-12) << i;
+  }
+  // At rest at the first instant, then interstitial: about the superficial 0.5 m/s over eps ~ 0.6.
+  EXPECT_GT(vz_expected[0], 0.3);
+  EXPECT_EQ(profile.samples(), 2);
 }
 
 }  // namespace

@@ -3,11 +3,11 @@
 // output folder: series.csv (bed height, expansion, pressure drop, kinetic energies per particle, step
 // ratio, pressure-solve iterations, particles lost), profiles.csv (time-averaged vertical particle velocity,
 // gas void fraction and gas vertical velocity across the width at each profile height, central slab in
-// depth), summary.json, pressure_drop.png, profiles.png, gas_profiles.png, settled.csv (the bed after
-// settling, a positions file for `insert: file`) and the HDF5 + XDMF snapshots (snapshot.hpp). Every file
-// is written atomically; when the run fails (a solver error, too many particles lost through the outlet)
-// the series, profiles, snapshots and summary so far are written, the summary says "failed" with the
-// reason, and the error is rethrown.
+// depth), summary.json, pressure_drop.png, profiles.png, gas_void_fraction_profiles.png,
+// gas_velocity_profiles.png, settled.csv (the bed after settling, a positions file for `insert: file`)
+// and the HDF5 + XDMF snapshots (snapshot.hpp). Every file is written atomically; when the run fails (a
+// solver error, too many particles lost through the outlet) the series, profiles, snapshots and summary
+// so far are written, the summary says "failed" with the reason, and the error is rethrown.
 #include <array>
 #include <filesystem>
 #include <nlohmann/json.hpp>
@@ -96,8 +96,9 @@ std::vector<std::string> parse_restitution_list(const std::string& list, const s
 // The run's folder name: "constant:0.97" -> "constant_0.97".
 std::string restitution_run_name(const std::string& restitution);
 
-// Runs (or reuses) every run and writes the table. Returns its rows (the comparison.csv fields as JSON);
-// throws cor::Error naming every failed run, once the table (failed rows included) is written.
-nlohmann::json compare_restitutions(const RestitutionComparison& comparison);
+// Runs (or reuses) every run and writes the table. Returns its rows (the comparison.csv fields as JSON, in
+// the file's column order); throws cor::Error naming every failed run, once the table (failed rows
+// included) is written.
+nlohmann::ordered_json compare_restitutions(const RestitutionComparison& comparison);
 
 }  // namespace cor::cfd
