@@ -389,14 +389,18 @@ Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& 
   }
   // A whole frame is searched at low resolution first, then at full resolution around what it found:
   // a sixteenth of the work and memory. Anything unclear falls through to the full-resolution search.
-  if (!window && !thesis && region.width >= 16 * kCoarse && region.height >= 16 * kCoarse)
+  if (!window && !thesis && region.width >= 16 * kCoarse && region.height >= 16 * kCoarse) {
     if (auto hit = coarse_search(frame, region, predicted)) {
       Detection fine = detect(frame, hit->window, predicted);
       if (fine.found && !fine.cut_by_window) {
         if (hit->second) fine.flags |= kSecondParticle;
         return fine;
       }
+    } else if (!options_.full_resolution_fallback) {
+      d.flags = kNoParticle;
+      return d;
     }
+  }
   cv::Mat diff, binary;
   if (thesis) {
     binary = binary_thesis(frame, region);

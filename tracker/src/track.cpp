@@ -1,6 +1,7 @@
 #include "cor/tracker/track.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <atomic>
@@ -132,7 +133,8 @@ cv::Mat per_pixel_median(std::vector<cv::Mat> stack) {
 // two bands at a time in parallel. A source that reads part of a frame is read band by band, so that
 // the stack in memory is a band of each frame (under 1 MB), not the frames (25 MB for 25 frames of
 // 1152x864: first-touching that much memory costs more than the sorting); others are read whole.
-cv::Mat median_background(const FrameSource& source, int count) {
+// `median` keeps its memory when it already has the frames' size and type.
+void median_background(const FrameSource& source, int count, cv::Mat& median) {
   const size_t n = std::min<size_t>(std::max(3, count), source.size());
   std::vector<size_t> indices;
   for (size_t k = 0; k < n; ++k) indices.push_back(n > 1 ? k * (source.size() - 1) / (n - 1) : 0);
@@ -161,7 +163,7 @@ cv::Mat median_background(const FrameSource& source, int count) {
     }
   }
   if (first.empty()) throw Error(source.description() + ": no readable frame for the median background");
-  cv::Mat median(first.size(), first.type());
+  median.create(first.size(), first.type());
   const int rows = median.rows, band_rows = by_band ? 32 : (rows + 1) / 2;
   const int bands = (rows + band_rows - 1) / band_rows;
   std::atomic<bool> band_unreadable{false};
@@ -186,54 +188,79 @@ cv::Mat median_background(const FrameSource& source, int count) {
     }
   });
   if (band_unreadable) throw Error(source.description() + ": no readable frame for part of the median background");
-  return median;
 }
 
 // Each row replaced by its median: a reference for a back-lit view whose particle never leaves its
 // place by more than its size but covers less than half of each row (the plate's rows stay as they are).
 // Of the frame's own pixel type: the median is one of the row's values.
-cv::Mat row_median_reference(const cv::Mat& frame) {
-  cv::Mat out(frame.size(), frame.type()), row;
+// In place; 8-bit rows by their histograms, others by selection.
+void replace_rows_by_medians(cv::Mat& frame) {
+  const size_t middle = static_cast<size_t>(frame.cols) / 2;
+  cv::Mat row;
   for (int y = 0; y < frame.rows; ++y) {
-    frame.row(y).convertTo(row, CV_32F);
-    auto* values = row.ptr<float>();
-    std::nth_element(values, values + frame.cols / 2, values + frame.cols);
-    out.row(y).setTo(values[frame.cols / 2]);
+    if (frame.type() == CV_8U) {
+      std::array<int, 256> counts{};
+      uchar* pixels = frame.ptr<uchar>(y);
+      for (int x = 0; x < frame.cols; ++x) ++counts[pixels[x]];
+      size_t below = 0;
+      int level = 0;
+      while (below + static_cast<size_t>(counts[level]) <= middle) below += static_cast<size_t>(counts[level++]);
+      std::fill(pixels, pixels + frame.cols, static_cast<uchar>(level));
+    } else {
+      frame.row(y).convertTo(row, CV_32F);
+      auto* values = row.ptr<float>();
+      std::nth_element(values, values + middle, values + frame.cols);
+      frame.row(y).setTo(values[middle]);
+    }
   }
+}
+
+cv::Mat row_median_reference(const cv::Mat& frame) {
+  cv::Mat out = frame.clone();
+  replace_rows_by_medians(out);
   return out;
 }
 
-bool shows_particle(const cv::Mat& reference, const cv::Mat& frame, const DetectOptions& options, double full_scale) {
+// `quick`: only particles that the whole-frame search sees at low resolution (DetectOptions).
+std::optional<Detection> find_particle(const cv::Mat& reference, const cv::Mat& frame, const DetectOptions& options,
+                                       double full_scale, bool quick = false) {
   DetectOptions probe = options;
   probe.mode = DetectionMode::subtract_then_threshold;
-  return Detector(reference, probe, full_scale).detect(frame).found;
+  probe.full_resolution_fallback = !quick;
+  Detection d = Detector(reference, probe, full_scale).detect(frame);
+  return d.found ? std::optional(d) : std::nullopt;
 }
 
 // The first frame is the reference only if it is blank: a particle in it (compared with the median of
 // the sequence) would leave a ghost in every difference. The median is the reference unless the
 // particle moves less than its size, so that the median still holds it; then the first frame's
 // row medians are.
+// Memory touched for the first time is dear on virtual machines (~4 ms per MB here), so the check's
+// reference reuses the first frame's buffer.
 cv::Mat automatic_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
   const double full_scale = source.full_scale();
   cv::Mat first = source.read(0);
   if (source.size() < 5) return first;
-  // A quick median of 7 frames is enough to see whether the first frame shows the particle (and is
-  // freed before the full median: memory touched for the first time is dear on virtual machines).
-  const bool first_is_blank = [&] {
-    const cv::Mat probe_reference = median_background(source, 7);
-    return probe_reference.size() != first.size() || probe_reference.type() != first.type() ||
-           !shows_particle(probe_reference, first, options.detect, full_scale);
-  }();
-  if (first_is_blank) return first;
-  cv::Mat median = median_background(source, options.median_frames);
-  if (!shows_particle(row_median_reference(median), median, options.detect, full_scale)) {
+  cv::Mat median;
+  median_background(source, options.median_frames, median);
+  if (median.size() != first.size() || median.type() != first.type()) return first;
+  const std::optional<Detection> in_first = find_particle(median, first, options.detect, full_scale);
+  if (!in_first) return first;
+  // A particle that moves less than its size stays in the median: it is looked for there against the
+  // median's own row medians (built in the first frame's memory), by the quick search unless what the
+  // first frame showed of it is small.
+  cv::Mat& check_reference = first;
+  median.copyTo(check_reference);
+  replace_rows_by_medians(check_reference);
+  const bool quick = in_first->diameter_px >= 16;
+  if (!find_particle(check_reference, median, options.detect, full_scale, quick)) {
     warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +
                        std::to_string(std::min<size_t>(options.median_frames, source.size())) + " frames");
     return median;
   }
   warnings.push_back("the particle is in every frame and moves less than its size: the reference is the first "
                      "frame with each row replaced by its median (give --background FILE for a better one)");
-  return row_median_reference(first);
+  return row_median_reference(source.read(0));
 }
 
 cv::Mat build_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
@@ -242,8 +269,11 @@ cv::Mat build_background(const FrameSource& source, const TrackOptions& options,
       return automatic_background(source, options, warnings);
     case BackgroundKind::first_frame:
       return source.read(0);
-    case BackgroundKind::median:
-      return median_background(source, options.median_frames);
+    case BackgroundKind::median: {
+      cv::Mat median;
+      median_background(source, options.median_frames, median);
+      return median;
+    }
     case BackgroundKind::row_median:
       return row_median_reference(source.read(0));
     case BackgroundKind::file: {

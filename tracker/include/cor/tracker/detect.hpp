@@ -52,6 +52,10 @@ struct DetectOptions {
   bool compensate_flicker = true;  // divide each frame by its light gain relative to the reference
   std::optional<double> plate_y_px;  // image row of the plate surface; empty: found or none
   double plate_margin_px = 1.5;      // a blob this close to the plate counts as touching it
+  // A whole frame is searched at 4x4-block resolution first. When that finds nothing, the search is
+  // repeated at full resolution (for particles too small for the blocks) unless this is false: a quick
+  // look for particles of at least 16 px across, with no whole-frame images made.
+  bool full_resolution_fallback = true;
 };
 
 // Grey-level images in float, 8-bit units (a 16-bit frame is scaled by 255/full_scale).
