@@ -677,8 +677,6 @@ std::vector<std::string> parse_restitution_list(const std::string& list, const f
         throw UsageError("--restitutions: '" + spec + "' is given twice");
     try {
       (void)load_cfd_case(case_file, spec);
-    } catch (const UsageError& e) {
-      throw UsageError("--restitutions: " + std::string(e.what()));
     } catch (const std::exception& e) {
       throw UsageError("--restitutions: '" + spec + "': " + e.what());
     }

@@ -9,9 +9,11 @@
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "cor/common/csv.hpp"
 #include "cor/common/files.hpp"
+#include "cor/common/strings.hpp"
 #include "sanitized.hpp"
 #include "temp_path.hpp"
 
@@ -111,6 +113,78 @@ TEST(CfdCli, DemRunThatFailsKeepsItsOutputsAndSaysWhy) {
   EXPECT_NE(s["error"].get<std::string>().find("Courant"), std::string::npos);
   for (const char* f : {"series.csv", "profiles.csv", "summary.json", "settled.csv"})
     EXPECT_TRUE(fs::exists(out / f)) << f;
+  fs::remove_all(dir);
+}
+
+// `cor cfd compare` on a tiny case (a few ms coupled): one row per restitution holding that run's summary
+// values; a run that fails is reported by name while the others finish (exit 1); a second call reuses the
+// finished runs and runs the failed one again.
+TEST(CfdCli, CompareTabulatesEachRunsSummaryReusesFinishedRunsAndNamesFailedOnes) {
+  const fs::path dir = cor::test::fresh_dir("cfd_cli_compare");
+#ifdef COR_TEST_SANITIZED
+  const double t = 0.002, from = 0.001;
+#else
+  const double t = 0.004, from = 0.002;
+#endif
+  cor::write_file_atomic(dir / "tiny.json", sample_copy(t, from).dump(2));
+  const fs::path out = dir / "out";
+  const std::vector<std::string> names{"constant_0.97", "constant_0.8", "table"};
+  const std::string command = "cfd compare " + (dir / "tiny.json").string() + " --out " + out.string() +
+                              " --restitutions constant:0.97,constant:0.8,table --jobs 2";
+  // constant_0.8 cannot make its snapshots folder: that run fails, the other two go on.
+  fs::create_directories(out / "constant_0.8");
+  cor::write_file_atomic(out / "constant_0.8" / "snapshots", "in the way\n");
+  EXPECT_EQ(run(command, dir / "log1.txt"), 1) << cor::read_text_file(dir / "log1.txt");
+  const std::string log1 = cor::read_text_file(dir / "log1.txt");
+  EXPECT_NE(log1.find("constant_0.8: FAILED"), std::string::npos) << log1;
+  cor::CsvTable table = cor::read_csv(out / "comparison.csv");
+  ASSERT_EQ(table.size(), 3u);
+  EXPECT_EQ(table.field(1, table.column("status")), "failed");
+  EXPECT_EQ(table.field(0, table.column("status")), "ok");
+  EXPECT_EQ(table.field(2, table.column("status")), "ok");
+
+  fs::remove(out / "constant_0.8" / "snapshots");
+  ASSERT_EQ(run(command, dir / "log2.txt"), 0) << cor::read_text_file(dir / "log2.txt");
+  table = cor::read_csv(out / "comparison.csv");
+  ASSERT_EQ(table.size(), 3u);
+  for (size_t r = 0; r < 3; ++r) {
+    EXPECT_EQ(table.field(r, table.column("run")), names[r]);
+    EXPECT_EQ(table.field(r, table.column("status")), "ok");
+    EXPECT_EQ(table.field(r, table.column("reused")), r == 1 ? "no" : "yes") << names[r];
+    const json s = json::parse(cor::read_text_file(out / names[r] / "summary.json"));
+    for (const char* key : {"bed_expansion_ratio", "dp_mean_Pa", "dp_std_Pa", "bed_weight_per_area_Pa", "dp_over_weight",
+                            "ke_translational_J", "ke_rotational_J", "wall_time_s"})
+      EXPECT_EQ(table.number(r, table.column(key)), s[key].get<double>()) << names[r] << " " << key;
+    for (size_t h = 0; h < 2; ++h) {
+      const std::string z = cor::format_double(s["profiles"]["heights_m"][h].get<double>());
+      EXPECT_EQ(table.number(r, table.column("vy_centre_mps_z" + z)), s["profiles"]["centre_vy_mps"][h].get<double>());
+      EXPECT_EQ(table.number(r, table.column("vy_wall_mps_z" + z)), s["profiles"]["wall_vy_mps"][h].get<double>());
+    }
+  }
+  EXPECT_EQ(json::parse(cor::read_text_file(out / "table" / "summary.json"))["restitution"].get<std::string>().rfind(
+                "constant", 0),
+            std::string::npos);  // the dynamic law ran, not a constant
+  const std::string md = cor::read_text_file(out / "comparison.md");
+  for (const char* row : {"| constant:0.97 | ok (reused) |", "| constant:0.8 | ok |", "| table | ok (reused) |"})
+    EXPECT_NE(md.find(row), std::string::npos) << row << "\n" << md;
+  for (const char* png : {"comparison_profiles_z0.03m.png", "comparison_profiles_z0.05m.png"})
+    EXPECT_TRUE(fs::exists(out / png)) << png;
+  fs::remove_all(dir);
+}
+
+TEST(CfdCli, CompareRefusesABadRestitutionListByName) {
+  const fs::path dir = cor::test::fresh_dir("cfd_cli_compare_bad");
+  cor::write_file_atomic(dir / "tiny.json", sample_copy(0.004, 0.002).dump(2));
+  for (const char* bad : {"constant:abc", "constant:1.5", "elastic", "constant:0.9,,table", "table,table"}) {
+    EXPECT_EQ(run("cfd compare " + (dir / "tiny.json").string() + " --out " + (dir / "out").string() +
+                      " --restitutions " + bad,
+                  dir / "log.txt"),
+              2)
+        << bad;
+    const std::string log = cor::read_text_file(dir / "log.txt");
+    EXPECT_NE(log.find("--restitutions"), std::string::npos) << bad << ": " << log;
+  }
+  EXPECT_FALSE(fs::exists(dir / "out"));  // refused before anything ran
   fs::remove_all(dir);
 }
 
