@@ -42,7 +42,9 @@ void run_compare(const CompareCommand& o) {
   cmp.jobs = o.jobs;
   cmp.threads = o.threads;
   cmp.quiet = o.quiet;
-  cmp.program = std::filesystem::read_symlink("/proc/self/exe");  // each run is this program's `cfd run`
+  // Each run is this very program's `cfd run`: /proc/self/exe is its executable even when the file on disk
+  // is replaced (rebuilt) while the comparison runs.
+  cmp.program = "/proc/self/exe";
   compare_restitutions(cmp);
 }
 
