@@ -40,8 +40,8 @@ void CoupledSimulation::refresh_view() {
 
 StepReport CoupledSimulation::step() {
   // The weights of the last deposit belong to the current positions (nothing moved since).
-  forces_ = coupling_.forces({positions_, velocities_, dem_.radii()}, gas_, exchange_);
-  std::vector<dem::Vec3> external(forces_.drag.size());
+  coupling_.forces({positions_, velocities_, dem_.radii()}, gas_, exchange_, forces_);
+  std::vector<dem::Vec3> external(forces_.drag.size());  // the DEM keeps it: its own allocation each step
   for (size_t i = 0; i < external.size(); ++i) {
     const Vec3& d = forces_.drag[i];
     const Vec3& p = forces_.pressure_gradient[i];
@@ -131,9 +131,19 @@ BedSample CoupledSimulation::sample() const {
   const size_t q = std::min(tops.size() - 1, static_cast<size_t>(0.95 * static_cast<double>(tops.size())));
   std::nth_element(tops.begin(), tops.begin() + static_cast<long>(q), tops.end());
   s.top_height_m = tops[q];
-  const dem::Energies e = dem_.energies();
-  s.ke_translational_J = e.translational_J / n;
-  s.ke_rotational_J = e.rotational_J / n;
+  // The kinetic energies only: dem::Simulation::energies() also sums the contact springs over the whole
+  // neighbour list, 5 ms for the full bed, and sample() runs at every gas step of the averaging window.
+  // Solid spheres, I = 2/5 m r^2, as in the DEM.
+  double translational = 0, rotational = 0;
+  for (size_t i = 0; i < dem_.size(); ++i) {
+    const dem::Vec3& v = dem_.velocities()[i];
+    const dem::Vec3& w = dem_.angular_velocities()[i];
+    const double r = dem_.radii()[i];
+    translational += 0.5 * dem_.mass(i) * (v.x * v.x + v.y * v.y + v.z * v.z);
+    rotational += 0.2 * dem_.mass(i) * r * r * (w.x * w.x + w.y * w.y + w.z * w.z);
+  }
+  s.ke_translational_J = translational / n;
+  s.ke_rotational_J = rotational / n;
   return s;
 }
 

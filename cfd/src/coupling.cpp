@@ -23,30 +23,35 @@ Coupling::Coupling(const Grid& grid, const DragModel& drag, CouplingSettings set
   settings_.validate();
 }
 
-// Hat-kernel weights of one particle over the cells within reach, normalised to one.
+// Hat-kernel weights of one particle over the cells within reach, normalised to one. The kernel is a
+// product of one hat per axis, so the weights are products of per-axis weights, each axis normalised alone
+// (the sum of the products is the product of the sums).
 void Coupling::spread(size_t particle, const Vec3& x, double diameter) {
-  Index3 first, last;
-  std::array<double, 3> half;
+  constexpr int kMaxReach = 16;  // cells per axis: a kernel of half-width h reaches 2-3
+  std::array<std::array<double, kMaxReach>, 3> weight;
+  std::array<std::array<size_t, kMaxReach>, 3> offset;
+  std::array<int, 3> count{};
+  const std::array<size_t, 3> stride{1, static_cast<size_t>(grid_.n(0)),
+                                     static_cast<size_t>(grid_.n(0)) * grid_.n(1)};
   for (int a = 0; a < 3; ++a) {
-    half[a] = std::max(settings_.kernel_half_width_diameters * diameter, grid_.h(a));
-    first[a] = std::max(0, static_cast<int>(std::floor((x[a] - half[a] - grid_.lo(a)) / grid_.h(a) - 0.5)));
-    last[a] = std::min(grid_.n(a) - 1, static_cast<int>(std::ceil((x[a] + half[a] - grid_.lo(a)) / grid_.h(a) - 0.5)));
+    const double half = std::max(settings_.kernel_half_width_diameters * diameter, grid_.h(a));
+    const int first = std::max(0, static_cast<int>(std::floor((x[a] - half - grid_.lo(a)) / grid_.h(a) - 0.5)));
+    const int last = std::min(grid_.n(a) - 1, static_cast<int>(std::ceil((x[a] + half - grid_.lo(a)) / grid_.h(a) - 0.5)));
+    double total = 0;
+    for (int c = first; c <= last && count[a] < kMaxReach; ++c) {
+      const double w = 1 - std::abs(grid_.cell_centre(a, c) - x[a]) / half;
+      if (!(w > 0)) continue;
+      weight[a][count[a]] = w;
+      offset[a][count[a]++] = stride[a] * c;
+      total += w;
+    }
+    if (!(total > 0)) throw Error("coupling: particle " + std::to_string(particle) + " reaches no cell centre");
+    for (int m = 0; m < count[a]; ++m) weight[a][m] /= total;
   }
-  const size_t begin = weights_.size();
-  double total = 0;
-  for (int k = first[2]; k <= last[2]; ++k)
-    for (int j = first[1]; j <= last[1]; ++j)
-      for (int i = first[0]; i <= last[0]; ++i) {
-        const Index3 c{i, j, k};
-        double w = 1;
-        for (int a = 0; a < 3; ++a) w *= std::max(0.0, 1 - std::abs(grid_.cell_centre(a, c[a]) - x[a]) / half[a]);
-        if (w > 0) {
-          weights_.push_back({grid_.cell(c), w});
-          total += w;
-        }
-      }
-  if (!(total > 0)) throw Error("coupling: particle " + std::to_string(particle) + " reaches no cell centre");
-  for (size_t n = begin; n < weights_.size(); ++n) weights_[n].w /= total;
+  for (int k = 0; k < count[2]; ++k)
+    for (int j = 0; j < count[1]; ++j)
+      for (int i = 0; i < count[0]; ++i)
+        weights_.push_back({offset[0][i] + offset[1][j] + offset[2][k], weight[0][i] * weight[1][j] * weight[2][k]});
 }
 
 void Coupling::deposit(const ParticleView& particles) {
@@ -55,7 +60,8 @@ void Coupling::deposit(const ParticleView& particles) {
     throw Error("coupling: positions, velocities and radii differ in length");
   first_.assign(1, 0);
   weights_.clear();
-  std::vector<double> solids(grid_.cell_count(), 0);
+  std::vector<double>& solids = solids_;
+  solids.assign(grid_.cell_count(), 0.0);
   solids_on_grid_ = 0;
   for (size_t p = 0; p < count; ++p) {
     const Vec3& x = particles.positions[p];
@@ -79,29 +85,43 @@ void Coupling::deposit(const ParticleView& particles) {
 }
 
 ParticleForces Coupling::forces(const ParticleView& particles, const GasSolver& gas, MomentumExchange& exchange) const {
+  ParticleForces out;
+  forces(particles, gas, exchange, out);
+  return out;
+}
+
+void Coupling::sample_gas(const GasSolver& gas) const {
+  cell_velocity_.resize(grid_.cell_count());
+  cell_pressure_gradient_.resize(grid_.cell_count());
+  for (int k = 0; k < grid_.n(2); ++k)
+    for (int j = 0; j < grid_.n(1); ++j)
+      for (int i = 0; i < grid_.n(0); ++i) {
+        const size_t id = grid_.cell(i, j, k);
+        cell_velocity_[id] = gas.cell_velocity({i, j, k});
+        cell_pressure_gradient_[id] = gas.cell_pressure_gradient({i, j, k});
+      }
+}
+
+void Coupling::forces(const ParticleView& particles, const GasSolver& gas, MomentumExchange& exchange,
+                      ParticleForces& out) const {
   const size_t count = particles.positions.size();
   if (first_.size() != count + 1) throw Error("coupling: forces() needs deposit() with the same particles first");
-  ParticleForces out;
   out.drag.resize(count);
   out.pressure_gradient.resize(count);
   out.void_fraction.resize(count);
   out.reynolds.resize(count);
   exchange.clear();
-  const Index3 n{grid_.n(0), grid_.n(1), grid_.n(2)};
-  auto cell_index = [&](size_t id) {
-    const int i = static_cast<int>(id % n[0]), j = static_cast<int>((id / n[0]) % n[1]),
-              k = static_cast<int>(id / (static_cast<size_t>(n[0]) * n[1]));
-    return Index3{i, j, k};
-  };
+  sample_gas(gas);
+  const std::vector<double>& gas_eps = gas.void_fraction();
   const double inverse_cell_volume = 1 / grid_.cell_volume();
   for (size_t p = 0; p < count; ++p) {
     double eps = 0;
     Vec3 u, grad_p;
     for (size_t m = first_[p]; m < first_[p + 1]; ++m) {
       const Weight& wt = weights_[m];
-      const Index3 c = cell_index(wt.cell);
-      const Vec3 uc = gas.cell_velocity(c), gc = gas.cell_pressure_gradient(c);
-      eps += wt.w * gas.void_fraction()[wt.cell];
+      const Vec3& uc = cell_velocity_[wt.cell];
+      const Vec3& gc = cell_pressure_gradient_[wt.cell];
+      eps += wt.w * gas_eps[wt.cell];
       for (int a = 0; a < 3; ++a) {
         u[a] += wt.w * uc[a];
         grad_p[a] += wt.w * gc[a];
@@ -126,7 +146,6 @@ ParticleForces Coupling::forces(const ParticleView& particles, const GasSolver& 
       for (int a = 0; a < 3; ++a) exchange.beta_velocity[a][wt.cell] += beta * v[a];
     }
   }
-  return out;
 }
 
 }  // namespace cor::cfd

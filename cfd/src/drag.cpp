@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <functional>
+#include <numbers>
 #include <string>
 
 #include "cor/common/error.hpp"
@@ -13,9 +14,13 @@ double BvkDrag::dimensionless_force(double eps, double re) {
   const double low_re = 10 * phi / (eps * eps) + eps * eps * (1 + 1.5 * std::sqrt(phi));
   // The inertial term  0.413 Re/(24 eps^2) (1/eps + 3 eps phi + 8.4 Re^-0.343) / (1 + 10^(3 phi) Re^-(0.5+2 phi))
   // with numerator and denominator multiplied by Re^(0.5 + 2 phi): the same value, finite at Re = 0.
+  // The powers of Re from one logarithm (the drag of every particle at every gas step: pow was 3% of a
+  // coupled step); at Re = 0, log gives -inf and every power exp(-inf) = 0, as Re^q for q > 0.
   const double p = 0.5 + 2 * phi;
-  const double numerator = std::pow(re, 1 + p) * (1 / eps + 3 * eps * phi) + 8.4 * std::pow(re, 0.657 + p);
-  const double denominator = std::pow(re, p) + std::pow(10.0, 3 * phi);
+  const double log_re = std::log(re);
+  const double re_p = std::exp(p * log_re);
+  const double numerator = re_p * (re * (1 / eps + 3 * eps * phi) + 8.4 * std::exp(0.657 * log_re));
+  const double denominator = re_p + std::exp(3 * phi * std::numbers::ln10);
   return low_re + 0.413 / (24 * eps * eps) * numerator / denominator;
 }
 

@@ -40,6 +40,18 @@ void for_each_row(const Index3& n, Fn&& fn) {
     }
 }
 
+// The same rows in reverse order (k, then j, descending).
+template <class Fn>
+void for_each_row_backward(const Index3& n, Fn&& fn) {
+  const size_t padded_row = static_cast<size_t>(n[0]) + 2;
+  for (int k = n[2]; k-- > 0;)
+    for (int j = n[1]; j-- > 0;) {
+      const Row row{(static_cast<size_t>(k + 1) * (n[1] + 2) + (j + 1)) * padded_row + 1,
+                    face_index(n, 0, 0, j, k), face_index(n, 1, 0, j, k), face_index(n, 2, 0, j, k)};
+      fn(row, j, k);
+    }
+}
+
 double dot(const std::vector<double>& a, const std::vector<double>& b) {
   double s = 0;
   for (size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
@@ -175,11 +187,22 @@ void MultigridPressureSolver::residual(Level& level) {
   });
 }
 
-void MultigridPressureSolver::gauss_seidel(Level& level, int colour) {
+void MultigridPressureSolver::gauss_seidel_forward(Level& level) {
   const Stencil s = stencil_of(level);
   double* x = level.x.data();
-  for_each_row(level.n, [&](const Row& row, int j, int k) {
-    for (int i = (j + k + colour) & 1; i < level.n[0]; i += 2) {
+  for_each_row(level.n, [&](const Row& row, int, int) {
+    for (int i = 0; i < level.n[0]; ++i) {
+      const size_t c = row.cell + i;
+      x[c] = (level.b[c] + s.neighbours(row, i, x)) * level.inverse_diagonal[c];
+    }
+  });
+}
+
+void MultigridPressureSolver::gauss_seidel_backward(Level& level) {
+  const Stencil s = stencil_of(level);
+  double* x = level.x.data();
+  for_each_row_backward(level.n, [&](const Row& row, int, int) {
+    for (int i = level.n[0]; i-- > 0;) {
       const size_t c = row.cell + i;
       x[c] = (level.b[c] + s.neighbours(row, i, x)) * level.inverse_diagonal[c];
     }
@@ -255,8 +278,7 @@ void MultigridPressureSolver::v_cycle(size_t l) {
   Level& coarse = levels_[l + 1];
   std::fill(fine.x.begin(), fine.x.end(), 0.0);
   for (int s = 0; s < sweeps_; ++s) {
-    gauss_seidel(fine, 0);
-    gauss_seidel(fine, 1);
+    gauss_seidel_forward(fine);
   }
   residual(fine);
   std::fill(coarse.b.begin(), coarse.b.end(), 0.0);
@@ -268,8 +290,7 @@ void MultigridPressureSolver::v_cycle(size_t l) {
     for (int i = 0; i < fine.n[0]; ++i) fine.x[row.cell + i] += coarse.x[coarse.padded(i / 2, j / 2, k / 2)];
   });
   for (int s = 0; s < sweeps_; ++s) {
-    gauss_seidel(fine, 1);
-    gauss_seidel(fine, 0);
+    gauss_seidel_backward(fine);
   }
 }
 

@@ -1,8 +1,5 @@
 #include "cor/cfd/solver.hpp"
 
-#include <Eigen/IterativeLinearSolvers>
-#include <Eigen/OrderingMethods>
-#include <Eigen/Sparse>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -34,13 +31,52 @@ void MomentumExchange::clear() {
 
 namespace {
 
-// Calls fn(f) for every face of `axis`.
+// The cells on either side of a face along its axis; on the boundary both are the one adjacent cell.
+struct FaceCells {
+  size_t below, above;
+};
+
+// fn(f, id, cells) for every face of `axis` with f[axis] in [from, to). Indices are stepped along each row
+// of faces (x) rather than recomputed: this runs over every face several times per step.
+template <class Fn>
+void for_each_face_layer(const Grid& grid, int axis, int from, int to, Fn&& fn) {
+  const Index3 d = grid.face_dims(axis);
+  Index3 lo{0, 0, 0}, hi = d;
+  lo[axis] = from;
+  hi[axis] = to;
+  const int last_cell = grid.n(axis) - 1;
+  for (int k = lo[2]; k < hi[2]; ++k)
+    for (int j = lo[1]; j < hi[1]; ++j) {
+      Index3 f{lo[0], j, k};
+      size_t id = grid.face(axis, f);
+      if (axis == 0) {
+        const size_t row = grid.cell(0, j, k);
+        for (int i = lo[0]; i < hi[0]; ++i, ++id) {
+          f[0] = i;
+          fn(f, id, FaceCells{row + std::max(i - 1, 0), row + std::min(i, last_cell)});
+        }
+        continue;
+      }
+      Index3 below = f, above = f;
+      below[axis] = std::max(f[axis] - 1, 0);
+      above[axis] = std::min(f[axis], last_cell);
+      FaceCells cells{grid.cell(below), grid.cell(above)};
+      for (int i = lo[0]; i < hi[0]; ++i, ++id, ++cells.below, ++cells.above) {
+        f[0] = i;
+        fn(f, id, cells);
+      }
+    }
+}
+
 template <class Fn>
 void for_each_face(const Grid& grid, int axis, Fn&& fn) {
-  const Index3 d = grid.face_dims(axis);
-  for (int k = 0; k < d[2]; ++k)
-    for (int j = 0; j < d[1]; ++j)
-      for (int i = 0; i < d[0]; ++i) fn(Index3{i, j, k});
+  for_each_face_layer(grid, axis, 0, grid.n(axis) + 1, fn);
+}
+
+// Unknowns: interior faces of every axis, and the top (outlet) faces of z. Wall and inlet faces are fixed.
+template <class Fn>
+void for_each_unknown_face(const Grid& grid, int axis, Fn&& fn) {
+  for_each_face_layer(grid, axis, 1, axis == 2 ? grid.n(2) + 1 : grid.n(axis), fn);
 }
 
 template <class Fn>
@@ -55,11 +91,24 @@ Index3 shifted(Index3 f, int axis, int by) {
   return f;
 }
 
+// Index steps of the face layout of each axis along each direction: [axis][along].
+std::array<std::array<size_t, 3>, 3> face_strides(const Grid& grid) {
+  std::array<std::array<size_t, 3>, 3> s;
+  for (int axis = 0; axis < 3; ++axis) {
+    const Index3 d = grid.face_dims(axis);
+    s[axis] = {1, static_cast<size_t>(d[0]), static_cast<size_t>(d[0]) * d[1]};
+  }
+  return s;
+}
+
+Index3 cell_counts(const Grid& grid) { return {grid.n(0), grid.n(1), grid.n(2)}; }
+
 }  // namespace
 
 GasSolver::GasSolver(const Grid& grid, const GasProperties& gas, const Boundaries& boundaries,
                      SolverSettings settings)
-    : grid_(grid), gas_(gas), boundaries_(boundaries), settings_(settings), u_(grid) {
+    : grid_(grid), gas_(gas), boundaries_(boundaries), settings_(settings), u_(grid), u_star_(grid), d_(grid),
+      face_eps_(grid), pressure_solver_(cell_counts(grid)), face_stride_(face_strides(grid)) {
   gas_.validate();
   validate(boundaries_, grid_);
   settings_.validate();
@@ -68,10 +117,12 @@ GasSolver::GasSolver(const Grid& grid, const GasProperties& gas, const Boundarie
   eps_.assign(grid_.cell_count(), 1.0);
   eps_previous_ = eps_;
   p_.assign(grid_.cell_count(), boundaries_.outlet_pressure_Pa);
+  rhs_.assign(grid_.cell_count(), 0.0);
+  p_next_ = p_;
   apply_inflow();
 }
 
-void GasSolver::set_void_fraction(std::vector<double> eps) {
+void GasSolver::set_void_fraction(std::span<const double> eps) {
   if (eps.size() != grid_.cell_count())
     throw Error("void fraction: " + std::to_string(eps.size()) + " values for " +
                 std::to_string(grid_.cell_count()) + " cells");
@@ -79,11 +130,11 @@ void GasSolver::set_void_fraction(std::vector<double> eps) {
     if (!(eps[c] >= settings_.min_void_fraction && eps[c] <= 1))
       throw Error("void fraction " + std::to_string(eps[c]) + " in cell " + std::to_string(c) +
                   " outside [" + std::to_string(settings_.min_void_fraction) + ", 1]");
-  eps_ = std::move(eps);
+  std::copy(eps.begin(), eps.end(), eps_.begin());
 }
 
-void GasSolver::initialise_void_fraction(std::vector<double> eps) {
-  set_void_fraction(std::move(eps));
+void GasSolver::initialise_void_fraction(std::span<const double> eps) {
+  set_void_fraction(eps);
   eps_previous_ = eps_;
   apply_inflow();
 }
@@ -100,57 +151,53 @@ void GasSolver::apply_inflow() {
     }
 }
 
-// Unknowns: interior faces of every axis, and the top (outlet) faces of z. Wall and inlet faces are fixed.
-bool GasSolver::is_unknown_face(int axis, const Index3& f) const {
-  if (f[axis] > 0 && f[axis] < grid_.n(axis)) return true;
-  return axis == 2 && f[2] == grid_.n(2);
+void GasSolver::update_face_void_fraction() {
+  for (int axis = 0; axis < 3; ++axis)
+    for_each_face(grid_, axis, [&](const Index3&, size_t id, FaceCells c) {
+      face_eps_.component[axis][id] = 0.5 * (eps_[c.below] + eps_[c.above]);
+    });
 }
 
-// u_axis at the face `f` moved by dir (+-1) along `along`, with the ghost values of the boundaries:
-// no-slip walls and the inlet (zero tangential velocity) mirror with a sign change, free-slip walls mirror,
-// the outlet extrapolates with zero gradient.
-double GasSolver::neighbour_value(int axis, const Index3& f, int along, int dir) const {
+// u_axis at the face `f` (index id) moved by dir (+-1) along `along`, with the ghost values of the
+// boundaries: no-slip walls and the inlet (zero tangential velocity) mirror with a sign change, free-slip
+// walls mirror, the outlet extrapolates with zero gradient.
+double GasSolver::neighbour_value(int axis, const Index3& f, size_t id, int along, int dir) const {
   const std::vector<double>& u = u_.component[axis];
-  const double self = u[grid_.face(axis, f)];
-  const Index3 g = shifted(f, along, dir);
+  const int g = f[along] + dir;
   const int last = along == axis ? grid_.n(along) : grid_.n(along) - 1;
-  if (g[along] >= 0 && g[along] <= last) return u[grid_.face(axis, g)];
+  if (g >= 0 && g <= last) {
+    const size_t stride = face_stride_[axis][along];
+    return u[dir > 0 ? id + stride : id - stride];
+  }
+  const double self = u[id];
   if (along == 2) return dir > 0 ? self : -self;
   const SideWall wall = along == 0 ? boundaries_.x_walls : boundaries_.y_walls;
   return wall == SideWall::free_slip ? self : -self;
 }
 
-// Velocity component `component` (!= axis) at face f of `axis`: mean of the four surrounding faces.
+// Velocity component `component` (!= axis) at face f of `axis`: mean of the four surrounding faces (two at
+// the outlet, which has cells on one side only).
 double GasSolver::transverse_velocity(int axis, const Index3& f, int component) const {
   const std::vector<double>& v = u_.component[component];
-  double sum = 0;
-  int count = 0;
-  for (int side = -1; side <= 0; ++side) {
-    const int cell_along_axis = f[axis] + side;
-    if (cell_along_axis < 0 || cell_along_axis >= grid_.n(axis)) continue;
-    for (int lift = 0; lift <= 1; ++lift) {
-      Index3 g = f;
-      g[axis] = cell_along_axis;
-      g[component] = f[component] + lift;
-      sum += v[grid_.face(component, g)];
-      ++count;
-    }
-  }
-  return sum / count;
+  const size_t lift = face_stride_[component][component], side = face_stride_[component][axis];
+  const size_t first = grid_.face(component, shifted(f, axis, -1));
+  const double below = v[first] + v[first + lift];
+  if (f[axis] >= grid_.n(axis)) return 0.5 * below;
+  return 0.25 * (below + v[first + side] + v[first + side + lift]);
 }
 
 // Per unit volume at face f of `axis`: -eps rho (u.grad) u + eps mu lap u + eps rho g.
-double GasSolver::explicit_terms(int axis, const Index3& f) const {
-  const double u = u_.component[axis][grid_.face(axis, f)];
+double GasSolver::explicit_terms(int axis, const Index3& f, size_t id) const {
+  const double u = u_.component[axis][id];
   double convection = 0, laplacian = 0;
   for (int b = 0; b < 3; ++b) {
-    const double minus = neighbour_value(axis, f, b, -1), plus = neighbour_value(axis, f, b, +1);
+    const double minus = neighbour_value(axis, f, id, b, -1), plus = neighbour_value(axis, f, id, b, +1);
     const double h = grid_.h(b);
     const double carrier = b == axis ? u : transverse_velocity(axis, f, b);
     convection += carrier * (carrier > 0 ? u - minus : plus - u) / h;  // first-order upwind
     laplacian += (plus - 2 * u + minus) / (h * h);
   }
-  const double eps = face_void_fraction(axis, f);
+  const double eps = face_eps_.component[axis][id];
   return eps * (-density_ * convection + gas_.viscosity_Pa_s * laplacian + density_ * settings_.gravity[axis]);
 }
 
@@ -163,115 +210,93 @@ double GasSolver::face_mean(const std::vector<double>& per_cell, int axis, const
   return 0.5 * (per_cell[grid_.cell(a)] + per_cell[grid_.cell(b)]);
 }
 
-// u* = (eps rho u/dt + explicit + beta v_s) / a and d = eps / a, with a = eps rho/dt + beta.
-void GasSolver::predict(double dt, const MomentumExchange* exchange, FaceField& u_star, FaceField& d) const {
-  for (int axis = 0; axis < 3; ++axis)
-    for_each_face(grid_, axis, [&](const Index3& f) {
-      const size_t id = grid_.face(axis, f);
-      if (!is_unknown_face(axis, f)) {
-        u_star.component[axis][id] = u_.component[axis][id];
-        d.component[axis][id] = 0;
-        return;
-      }
-      const double eps = face_void_fraction(axis, f);
+// u* = (eps rho u/dt + explicit + beta v_s) / a and d = eps / a, with a = eps rho/dt + beta, on the unknown
+// faces; the fixed faces keep their velocity and d = 0 (no pressure coupling).
+void GasSolver::predict(double dt, const MomentumExchange* exchange) {
+  for (int axis = 0; axis < 3; ++axis) {
+    std::copy(u_.component[axis].begin(), u_.component[axis].end(), u_star_.component[axis].begin());
+    std::fill(d_.component[axis].begin(), d_.component[axis].end(), 0.0);
+    for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
+      const double eps = face_eps_.component[axis][id];
       double beta = 0, beta_v = 0;
       if (exchange) {
-        beta = face_mean(exchange->beta, axis, f);
-        beta_v = face_mean(exchange->beta_velocity[axis], axis, f);
+        beta = 0.5 * (exchange->beta[c.below] + exchange->beta[c.above]);
+        beta_v = 0.5 * (exchange->beta_velocity[axis][c.below] + exchange->beta_velocity[axis][c.above]);
       }
       const double a = eps * density_ / dt + beta;
       const double u = u_.component[axis][id];
-      u_star.component[axis][id] = (eps * density_ * u / dt + explicit_terms(axis, f) + beta_v) / a;
-      d.component[axis][id] = eps / a;
+      u_star_.component[axis][id] = (eps * density_ * u / dt + explicit_terms(axis, f, id) + beta_v) / a;
+      d_.component[axis][id] = eps / a;
     });
+  }
 }
 
-namespace {
-
-// The pressure-coupling coefficient of a face, A eps d / distance (distance h, or h/2 to the outlet).
-double coupling(const Grid& grid, int axis, double eps, double d, double distance) {
-  return grid.face_area(axis) * eps * d / distance;
-}
-
-}  // namespace
-
-void GasSolver::project(double dt, FaceField& u_star, const FaceField& d, StepReport& report) {
-  const size_t n = grid_.cell_count();
-  Eigen::VectorXd rhs(n);
-  std::vector<Eigen::Triplet<double>> entries;
-  entries.reserve(7 * n);
-  std::vector<double> diagonal(n, 0);
+// The pressure equation's face coefficients A eps d / distance (distance h between centres, h/2 from the top
+// centres to the outlet, where p = p_out: its term moves to the right-hand side) and the right-hand side
+// -(net outflow of eps u*) - V d(eps)/dt. Fixed faces have d = 0: no coupling, as the operator's Neumann faces.
+void GasSolver::assemble_pressure_equation(double dt) {
   for_each_cell(grid_, [&](const Index3& c) {
     const size_t id = grid_.cell(c);
     double net_outflow = 0;
     for (int axis = 0; axis < 3; ++axis) {
-      const Index3 lower = c, upper = shifted(c, axis, 1);
-      net_outflow += grid_.face_area(axis) * (face_void_fraction(axis, upper) * u_star.component[axis][grid_.face(axis, upper)] -
-                                              face_void_fraction(axis, lower) * u_star.component[axis][grid_.face(axis, lower)]);
+      const size_t lower = grid_.face(axis, c), upper = lower + face_stride_[axis][axis];
+      const std::vector<double>& eps = face_eps_.component[axis];
+      const std::vector<double>& u = u_star_.component[axis];
+      net_outflow += grid_.face_area(axis) * (eps[upper] * u[upper] - eps[lower] * u[lower]);
     }
-    rhs[id] = -net_outflow - grid_.cell_volume() * (eps_[id] - eps_previous_[id]) / dt;
+    rhs_[id] = -net_outflow - grid_.cell_volume() * (eps_[id] - eps_previous_[id]) / dt;
   });
-  for (int axis = 0; axis < 3; ++axis)
-    for_each_face(grid_, axis, [&](const Index3& f) {
-      if (!is_unknown_face(axis, f)) return;
-      const double eps = face_void_fraction(axis, f), df = d.component[axis][grid_.face(axis, f)];
-      const size_t below = grid_.cell(shifted(f, axis, -1));
-      if (f[axis] == grid_.n(axis)) {  // the outlet: p = p_out half a cell above the top centres
-        const double c = coupling(grid_, axis, eps, df, 0.5 * grid_.h(axis));
-        diagonal[below] += c;
-        rhs[below] += c * boundaries_.outlet_pressure_Pa;
-        return;
-      }
-      const size_t above = grid_.cell(f);
-      const double c = coupling(grid_, axis, eps, df, grid_.h(axis));
-      diagonal[below] += c;
-      diagonal[above] += c;
-      entries.emplace_back(below, above, -c);
-      entries.emplace_back(above, below, -c);
-    });
-  for (size_t id = 0; id < n; ++id) entries.emplace_back(id, id, diagonal[id]);
-  Eigen::SparseMatrix<double> matrix(n, n);
-  matrix.setFromTriplets(entries.begin(), entries.end());
-
-  Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
-                           Eigen::IncompleteCholesky<double, Eigen::Lower, Eigen::NaturalOrdering<int>>>
-      cg;
-  cg.setTolerance(settings_.pressure_tolerance);
-  cg.setMaxIterations(settings_.pressure_max_iterations);
-  cg.compute(matrix);
-  if (cg.info() != Eigen::Success)
-    throw Error("pressure solve at step " + std::to_string(steps_ + 1) + ": the incomplete Cholesky factorisation failed");
-  const Eigen::VectorXd guess = Eigen::Map<const Eigen::VectorXd>(p_.data(), n);
-  const Eigen::VectorXd p = cg.solveWithGuess(rhs, guess);
-  report.pressure_iterations = static_cast<int>(cg.iterations());
-  report.pressure_residual = cg.error();
-  if (cg.info() != Eigen::Success || !p.allFinite())
-    throw Error("pressure solve diverged at step " + std::to_string(steps_ + 1) + " (t = " + std::to_string(time_) +
-                " s): relative residual " + std::to_string(cg.error()) + " after " + std::to_string(cg.iterations()) +
-                " iterations (tolerance " + std::to_string(settings_.pressure_tolerance) + ")");
-
-  for (int axis = 0; axis < 3; ++axis)
-    for_each_face(grid_, axis, [&](const Index3& f) {
-      if (!is_unknown_face(axis, f)) return;
-      const size_t id = grid_.face(axis, f);
-      const double p_below = p[grid_.cell(shifted(f, axis, -1))];
-      const bool outlet = f[axis] == grid_.n(axis);
-      const double p_above = outlet ? boundaries_.outlet_pressure_Pa : p[grid_.cell(f)];
-      const double distance = outlet ? 0.5 * grid_.h(axis) : grid_.h(axis);
-      u_star.component[axis][id] -= d.component[axis][id] * (p_above - p_below) / distance;
-    });
-  std::copy(p.data(), p.data() + n, p_.begin());
+  auto& k = pressure_solver_.face_coefficients();
+  for (int axis = 0; axis < 3; ++axis) {
+    const double per_distance = grid_.face_area(axis) / grid_.h(axis);
+    for (size_t id = 0; id < k[axis].size(); ++id)
+      k[axis][id] = per_distance * face_eps_.component[axis][id] * d_.component[axis][id];
+  }
+  for_each_face_layer(grid_, 2, grid_.n(2), grid_.n(2) + 1, [&](const Index3&, size_t id, FaceCells c) {
+    k[2][id] *= 2;  // half a cell to the outlet
+    rhs_[c.below] += k[2][id] * boundaries_.outlet_pressure_Pa;
+  });
 }
 
-double GasSolver::courant(double dt) const {
-  double c = 0;
+void GasSolver::solve_pressure(StepReport& report) {
+  pressure_solver_.update();
+  std::copy(p_.begin(), p_.end(), p_next_.begin());  // warm start
+  const PressureSolveResult r =
+      pressure_solver_.solve(rhs_, p_next_, settings_.pressure_tolerance, settings_.pressure_max_iterations);
+  report.pressure_iterations = r.iterations;
+  report.pressure_residual = r.relative_residual;
+  const bool finite = std::all_of(p_next_.begin(), p_next_.end(), [](double v) { return std::isfinite(v); });
+  if (!r.converged || !finite)
+    throw Error("pressure solve diverged at step " + std::to_string(steps_ + 1) + " (t = " + std::to_string(time_) +
+                " s): relative residual " + std::to_string(r.relative_residual) + " after " +
+                std::to_string(r.iterations) + " iterations (tolerance " +
+                std::to_string(settings_.pressure_tolerance) + ")");
+}
+
+// u = u* - d grad p on the unknown faces, with the solved pressure p_next_.
+void GasSolver::correct_velocity() {
   for (int axis = 0; axis < 3; ++axis)
-    for (double u : u_.component[axis]) c = std::max(c, std::abs(u) * dt / grid_.h(axis));
+    for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
+      const double p_below = p_next_[c.below];
+      const bool outlet = f[axis] == grid_.n(axis);
+      const double p_above = outlet ? boundaries_.outlet_pressure_Pa : p_next_[c.above];
+      const double distance = outlet ? 0.5 * grid_.h(axis) : grid_.h(axis);
+      u_star_.component[axis][id] -= d_.component[axis][id] * (p_above - p_below) / distance;
+    });
+}
+
+double GasSolver::largest_velocity_over_h() const {
+  double c = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    double largest = 0;
+    for (double u : u_.component[axis]) largest = std::max(largest, std::abs(u));
+    c = std::max(c, largest / grid_.h(axis));
+  }
   return c;
 }
 
 double GasSolver::max_stable_dt() const {
-  const double c1 = courant(1.0);
+  const double c1 = largest_velocity_over_h();
   const double convective = c1 > 0 ? settings_.max_courant / c1 : std::numeric_limits<double>::infinity();
   double inverse_h2 = 0;
   for (int a = 0; a < 3; ++a) inverse_h2 += 1 / (grid_.h(a) * grid_.h(a));
@@ -283,11 +308,13 @@ double GasSolver::max_stable_dt() const {
 void GasSolver::measure_continuity(double dt, StepReport& report) const {
   report.max_continuity_residual_m3_s = 0;
   for_each_cell(grid_, [&](const Index3& c) {
-    double net = grid_.cell_volume() * (eps_[grid_.cell(c)] - eps_previous_[grid_.cell(c)]) / dt;
+    const size_t id = grid_.cell(c);
+    double net = grid_.cell_volume() * (eps_[id] - eps_previous_[id]) / dt;
     for (int axis = 0; axis < 3; ++axis) {
-      const Index3 upper = shifted(c, axis, 1);
-      net += grid_.face_area(axis) * (face_void_fraction(axis, upper) * u_.component[axis][grid_.face(axis, upper)] -
-                                      face_void_fraction(axis, c) * u_.component[axis][grid_.face(axis, c)]);
+      const size_t lower = grid_.face(axis, c), upper = lower + face_stride_[axis][axis];
+      const std::vector<double>& eps = face_eps_.component[axis];
+      const std::vector<double>& u = u_.component[axis];
+      net += grid_.face_area(axis) * (eps[upper] * u[upper] - eps[lower] * u[lower]);
     }
     report.max_continuity_residual_m3_s = std::max(report.max_continuity_residual_m3_s, std::abs(net));
   });
@@ -295,9 +322,9 @@ void GasSolver::measure_continuity(double dt, StepReport& report) const {
   const double area = grid_.face_area(2);
   for (int j = 0; j < grid_.n(1); ++j)
     for (int i = 0; i < grid_.n(0); ++i) {
-      const Index3 bottom{i, j, 0}, top{i, j, grid_.n(2)};
-      report.inflow_m3_s += area * face_void_fraction(2, bottom) * u_.component[2][grid_.face(2, bottom)];
-      report.outflow_m3_s += area * face_void_fraction(2, top) * u_.component[2][grid_.face(2, top)];
+      const size_t bottom = grid_.face(2, {i, j, 0}), top = grid_.face(2, {i, j, grid_.n(2)});
+      report.inflow_m3_s += area * face_eps_.component[2][bottom] * u_.component[2][bottom];
+      report.outflow_m3_s += area * face_eps_.component[2][top] * u_.component[2][top];
     }
 }
 
@@ -306,17 +333,20 @@ StepReport GasSolver::step(double dt, const MomentumExchange* exchange) {
   StepReport report;
   report.step = steps_ + 1;
   apply_inflow();  // the inlet's interstitial velocity follows the new void fraction
-  report.courant = courant(dt);
+  report.courant = largest_velocity_over_h() * dt;
   const double limit = max_stable_dt();
   if (dt > limit * (1 + 1e-12))
     throw Error("gas step " + std::to_string(report.step) + ": dt = " + std::to_string(dt) +
                 " s exceeds the stable limit " + std::to_string(limit) + " s (Courant " +
                 std::to_string(report.courant) + ", limit " + std::to_string(settings_.max_courant) +
                 ", or the explicit viscous limit)");
-  FaceField u_star(grid_), d(grid_);
-  predict(dt, exchange, u_star, d);
-  project(dt, u_star, d, report);
-  u_ = std::move(u_star);
+  update_face_void_fraction();
+  predict(dt, exchange);
+  assemble_pressure_equation(dt);
+  solve_pressure(report);
+  correct_velocity();
+  std::swap(u_, u_star_);
+  std::swap(p_, p_next_);
   measure_continuity(dt, report);
   eps_previous_ = eps_;
   ++steps_;

@@ -52,6 +52,8 @@ class Coupling {
   // Drag and pressure-gradient force on each particle from the gas's current state, and the matching
   // implicit exchange for the gas (deposit() first, with the same particles).
   ParticleForces forces(const ParticleView& particles, const GasSolver& gas, MomentumExchange& exchange) const;
+  // The same into `out`, reusing its storage (the coupled loop calls this every gas step).
+  void forces(const ParticleView& particles, const GasSolver& gas, MomentumExchange& exchange, ParticleForces& out) const;
 
  private:
   struct Weight {
@@ -59,6 +61,7 @@ class Coupling {
     double w;
   };
   void spread(size_t particle, const Vec3& x, double diameter);
+  void sample_gas(const GasSolver& gas) const;
 
   Grid grid_;
   const DragModel& drag_;
@@ -66,6 +69,10 @@ class Coupling {
   std::vector<size_t> first_;  // particle p's weights: weights_[first_[p] .. first_[p+1])
   std::vector<Weight> weights_;
   std::vector<double> eps_;
+  std::vector<double> solids_;  // deposit's per-cell solid volume, kept to avoid a per-step allocation
+  // forces()'s per-cell gas velocity and pressure gradient, sampled once per call rather than once per
+  // weight (scratch: forces() stays logically const).
+  mutable std::vector<Vec3> cell_velocity_, cell_pressure_gradient_;
   double solids_on_grid_ = 0, clipped_ = 0;
 };
 

@@ -71,7 +71,8 @@ class MultigridPressureSolver {
   static void compute_inverse_diagonal(Level& level);
   static void apply_level(const Level& level, const std::vector<double>& x, std::vector<double>& y);
   static void residual(Level& level);            // r = b - A x
-  static void gauss_seidel(Level& level, int colour);  // cells with (i + j + k) % 2 == colour
+  static void gauss_seidel_forward(Level& level);   // cells in increasing index order
+  static void gauss_seidel_backward(Level& level);  // the reverse order: the forward sweep's adjoint
   void factorise_coarsest();
   void solve_coarsest();
   void v_cycle(size_t level);

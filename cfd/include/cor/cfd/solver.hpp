@@ -8,16 +8,19 @@
 // on a staggered (MAC) grid, one fractional step per call: an explicit predictor (first-order upwind
 // convection, central viscous term) with the exchange coefficient beta implicit on the diagonal, then a
 // projection whose pressure Poisson equation div(eps^2/a grad p) = div(eps u*) + d(eps)/dt (a the momentum
-// diagonal eps rho/dt + beta) is solved by conjugate gradients with an incomplete-Cholesky preconditioner.
+// diagonal eps rho/dt + beta) is solved matrix-free by conjugate gradients preconditioned with a geometric
+// multigrid V-cycle (pressure.hpp), warm-started from the last pressure. Every buffer is allocated once.
 // Because the same diagonal a appears in predictor and correction, a steady state satisfies the discrete
 // momentum balance exactly (no splitting error): the packed-bed pressure drop is the drag law's.
 // The viscous term keeps only eps mu lap u of div(eps tau): the grad(eps).tau part and the transposed
 // stress are dropped, as in most CFD-DEM codes (their effect is small next to drag in a dense bed).
 #include <array>
+#include <span>
 #include <vector>
 
 #include "cor/cfd/gas.hpp"
 #include "cor/cfd/grid.hpp"
+#include "cor/cfd/pressure.hpp"
 
 namespace cor::cfd {
 
@@ -57,9 +60,9 @@ class GasSolver {
   // The void fraction at the end of the next step (particles have moved to their new positions). Its
   // change from the current one is the continuity source. Throws on a size mismatch or a value outside
   // [min_void_fraction, 1].
-  void set_void_fraction(std::vector<double> eps);
+  void set_void_fraction(std::span<const double> eps);
   // The void fraction the particles have always had (start of a run): no continuity source.
-  void initialise_void_fraction(std::vector<double> eps);
+  void initialise_void_fraction(std::span<const double> eps);
   // One fractional step. Throws cor::Error (state unchanged) when dt breaks the Courant or viscous limit
   // or the pressure solve does not converge (naming the step and the residual).
   StepReport step(double dt, const MomentumExchange* exchange = nullptr);
@@ -84,15 +87,17 @@ class GasSolver {
   double face_void_fraction(int axis, const Index3& f) const;
 
  private:
-  bool is_unknown_face(int axis, const Index3& f) const;
-  double neighbour_value(int axis, const Index3& f, int along, int dir) const;
+  double neighbour_value(int axis, const Index3& f, size_t id, int along, int dir) const;
   double transverse_velocity(int axis, const Index3& f, int component) const;
-  double explicit_terms(int axis, const Index3& f) const;
+  double explicit_terms(int axis, const Index3& f, size_t id) const;
   double face_mean(const std::vector<double>& per_cell, int axis, const Index3& f) const;
-  double courant(double dt) const;
+  double largest_velocity_over_h() const;  // max |u_a| / h_a over all faces
   void apply_inflow();
-  void predict(double dt, const MomentumExchange* exchange, FaceField& u_star, FaceField& d) const;
-  void project(double dt, FaceField& u_star, const FaceField& d, StepReport& report);
+  void update_face_void_fraction();
+  void predict(double dt, const MomentumExchange* exchange);
+  void assemble_pressure_equation(double dt);
+  void solve_pressure(StepReport& report);
+  void correct_velocity();
   void measure_continuity(double dt, StepReport& report) const;
 
   Grid grid_;
@@ -103,6 +108,13 @@ class GasSolver {
   std::vector<double> inflow_;  // superficial velocity per bottom face
   std::vector<double> eps_, eps_previous_, p_;
   FaceField u_;
+  // Per-step work, kept between steps so that a step allocates nothing: the predicted velocity u*, its
+  // pressure coefficient d = eps / a, the face void fractions, the pressure equation's right-hand side and
+  // the pressure being solved for (swapped with p_ once the solve converged).
+  FaceField u_star_, d_, face_eps_;
+  std::vector<double> rhs_, p_next_;
+  MultigridPressureSolver pressure_solver_;
+  std::array<std::array<size_t, 3>, 3> face_stride_;  // index step of axis's face layout along each axis
   long steps_ = 0;
   double time_ = 0;
 };
