@@ -494,8 +494,9 @@ std::vector<double> profile_heights(const std::vector<ComparedRun>& runs) {
   return {};
 }
 
-const char* kScalarColumns[] = {"bed_expansion_ratio", "dp_mean_Pa",        "dp_std_Pa",      "bed_weight_per_area_Pa",
-                                "dp_over_weight",      "ke_translational_J", "ke_rotational_J"};
+constexpr const char* kScalarColumns[] = {"bed_expansion_ratio", "dp_mean_Pa",         "dp_std_Pa",
+                                          "bed_weight_per_area_Pa", "dp_over_weight", "ke_translational_J",
+                                          "ke_rotational_J"};
 
 // The table: one row per run, its numbers the run's summary.json values (profiles: centre and wall vy per
 // height).
@@ -601,13 +602,14 @@ void plot_comparison_profiles(const fs::path& out_dir, const std::vector<Compare
 }
 
 void report_run(const ComparedRun& run, size_t done, size_t total) {
+  if (stderr_is_terminal()) std::fprintf(stderr, "\r\033[K"), std::fflush(stderr);  // off the progress line
   if (!run.error.empty()) {
     std::printf("[%zu/%zu] %s: FAILED: %s\n", done, total, run.name.c_str(), run.error.c_str());
   } else {
-    const json& s = run.summary;
+    const auto at = [&](const char* key) { return number_or_nan(run.summary.value(key, json())); };
     std::printf("[%zu/%zu] %s: ok%s, expansion %.3f, dp %.1f +- %.1f Pa, %.0f s wall\n", done, total, run.name.c_str(),
-                run.reused ? " (reused)" : "", number_or_nan(s["bed_expansion_ratio"]), number_or_nan(s["dp_mean_Pa"]),
-                number_or_nan(s["dp_std_Pa"]), number_or_nan(s["wall_time_s"]));
+                run.reused ? " (reused)" : "", at("bed_expansion_ratio"), at("dp_mean_Pa"), at("dp_std_Pa"),
+                at("wall_time_s"));
   }
   std::fflush(stdout);
 }
@@ -635,8 +637,8 @@ void run_all(const RestitutionComparison& cmp, std::vector<ComparedRun>& runs) {
           running.push_back(next);
         } catch (const std::exception& e) {  // a folder or process that cannot be made fails this run only
           r.error = e.what();
+          if (!cmp.quiet) report_run(r, done + 1, total);
           bar.update(++done);
-          if (!cmp.quiet) report_run(r, done, total);
         }
       }
       ++next;
@@ -648,8 +650,9 @@ void run_all(const RestitutionComparison& cmp, std::vector<ComparedRun>& runs) {
         continue;
       }
       collect(runs[*it], status);
-      bar.update(++done);
-      if (!cmp.quiet) report_run(runs[*it], done, total);
+      if (!cmp.quiet) report_run(runs[*it], ++done, total);
+      else ++done;
+      bar.update(done);
       it = running.erase(it);
     }
     if (done < total) std::this_thread::sleep_for(std::chrono::milliseconds(100));
