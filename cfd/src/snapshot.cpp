@@ -69,8 +69,9 @@ void capture_fields(const CoupledSimulation& cpl, SnapshotData& d) {
 
 // HDF5 refuses to write from a null buffer, which an empty vector may give; an empty selection reads
 // nothing from a valid one.
-const double* data_or_dummy(const std::vector<double>& v) {
-  static constexpr double kDummy = 0;
+template <class T>
+const T* data_or_dummy(const std::vector<T>& v) {
+  static constexpr T kDummy{};
   return v.empty() ? &kDummy : v.data();
 }
 
@@ -97,6 +98,11 @@ void write_particle_group(hid_t file, const SnapshotData& d) {
   const h5::Handle particles = h5::group(file, "particles");
   write_field(particles, d.positions, {d.particles});
   for (const SnapshotField& f : d.particle) write_field(particles, f, {d.particles});
+  // XDMF's Polyvertex topology with one node per element: without this list the Xdmf3 readers make the
+  // points but no vertex cells, so ParaView's surface view shows nothing.
+  std::vector<long long> connectivity(d.particles);
+  for (size_t i = 0; i < d.particles; ++i) connectivity[i] = static_cast<long long>(i);
+  h5::write_array(particles, "connectivity", H5T_NATIVE_LLONG, data_or_dummy(connectivity), {d.particles});
 }
 
 // --- XDMF -----------------------------------------------------------------------------------------
@@ -111,9 +117,10 @@ std::string dimensions(std::vector<size_t> dims, int components) {
   return s;
 }
 
-std::string hdf_item(const std::string& file, const std::string& path, const std::string& dims) {
-  return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"Float\" Precision=\"8\" Format=\"HDF\">" + file + ":" +
-         path + "</DataItem>";
+std::string hdf_item(const std::string& file, const std::string& path, const std::string& dims,
+                     const std::string& number_type = "Float") {
+  return "<DataItem Dimensions=\"" + dims + "\" NumberType=\"" + number_type + "\" Precision=\"8\" Format=\"HDF\">" +
+         file + ":" + path + "</DataItem>";
 }
 
 std::string inline_item(const std::string& name, const Vec3& xyz) {
@@ -144,7 +151,8 @@ void gas_grid_xml(std::ostringstream& x, const SnapshotData& layout, const std::
 void particle_grid_xml(std::ostringstream& x, const SnapshotData& layout, const SnapshotRecord& r) {
   const std::vector<size_t> n = {r.particles};
   x << "    <Grid Name=\"particles\" GridType=\"Uniform\">\n"
-    << "     <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << r.particles << "\"/>\n"
+    << "     <Topology TopologyType=\"Polyvertex\" NumberOfElements=\"" << r.particles << "\" NodesPerElement=\"1\">"
+    << hdf_item(r.file, "/particles/connectivity", dimensions(n, 1), "Int") << "</Topology>\n"
     << "     <Geometry GeometryType=\"XYZ\">" << hdf_item(r.file, "/particles/position", dimensions(n, 3))
     << "</Geometry>\n";
   for (const SnapshotField& f : layout.particle) x << "     " << attribute(f, "Node", r.file, "particles", n) << "\n";

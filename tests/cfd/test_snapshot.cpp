@@ -188,6 +188,9 @@ TEST(CfdSnapshot, FileHoldsTheSolverStateInZyxOrder) {
   for (size_t p = 0; p < n; ++p) ASSERT_EQ(x.values[3 * p + 2], bed.sim.positions()[p].z);
   EXPECT_EQ(read_dataset(file, "/particles/radius").values, bed.sim.radii());
   EXPECT_EQ(read_dataset(file, "/particles/velocity").values[3 * 7 + 1], bed.sim.velocities()[7].y);
+  const Dataset connectivity = read_dataset(file, "/particles/connectivity");
+  ASSERT_EQ(connectivity.values.size(), n);
+  EXPECT_EQ(connectivity.values.back(), static_cast<double>(n - 1));
   EXPECT_EQ(read_root_attribute(file, "time_s"), bed.cpl.time());
 
   // The drag and void fraction recorded are those the next step applies.
@@ -218,7 +221,7 @@ TEST(CfdSnapshot, SeriesAtTheIntervalWithAWellFormedIndex) {
     if (series.records().size() == 2 && indexed_mid_run == 0)
       indexed_mid_run = static_cast<size_t>(check_hdf_items(parse_xml(cor::read_text_file(series.index_path())), dir));
   }
-  EXPECT_EQ(indexed_mid_run, 2u * (4 + 1 + 5));
+  EXPECT_EQ(indexed_mid_run, 2u * (4 + 1 + 5 + 1));
   series.take_last(bed.cpl);
   series.take_last(bed.cpl);  // already there: no second copy
   const auto& r = series.records();
@@ -246,6 +249,7 @@ TEST(CfdSnapshot, SeriesAtTheIntervalWithAWellFormedIndex) {
     }
     if (e.name == "Topology" && e.attributes.at("TopologyType") == "Polyvertex") {
       EXPECT_EQ(e.attributes.at("NumberOfElements"), std::to_string(bed.sim.size()));
+      EXPECT_EQ(e.attributes.at("NodesPerElement"), "1");
     }
     if (e.name == "DataItem" && e.attributes.count("Name") && e.attributes.at("Name") == "Spacing") {
       EXPECT_NEAR(std::stod(e.text), g.h(2), 1e-15) << e.text;  // dz first: 2 h_x here
@@ -259,7 +263,7 @@ TEST(CfdSnapshot, SeriesAtTheIntervalWithAWellFormedIndex) {
   EXPECT_EQ(meshes, 5);
   ASSERT_EQ(times.size(), 5u);
   for (size_t k = 0; k < 5; ++k) EXPECT_DOUBLE_EQ(times[k], r[k].time_s);
-  EXPECT_EQ(check_hdf_items(xml, dir), 5 * (4 + 1 + 5));  // 4 gas fields, positions, 5 particle fields
+  EXPECT_EQ(check_hdf_items(xml, dir), 5 * (4 + 1 + 5 + 1));  // gas 4, positions, particles 5, connectivity
   fs::remove_all(dir);
 }
 
@@ -280,7 +284,7 @@ TEST(CfdSnapshot, FailingRunKeepsItsSnapshotsAndAValidIndex) {
     EXPECT_NE(std::string(e.what()).find("Courant"), std::string::npos) << e.what();
   }
   const std::vector<Element> xml = parse_xml(cor::read_text_file(dir / "snapshots.xdmf"));
-  EXPECT_EQ(check_hdf_items(xml, dir), 4 + 1 + 5);
+  EXPECT_EQ(check_hdf_items(xml, dir), 4 + 1 + 5 + 1);
   EXPECT_TRUE(fs::exists(dir / "snapshots/snapshot_00000.h5"));
   EXPECT_FALSE(fs::exists(dir / "snapshots/snapshot_00001.h5"));
   EXPECT_EQ(json::parse(cor::read_text_file(dir / "summary.json"))["snapshots"], 1);

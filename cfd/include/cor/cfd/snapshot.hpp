@@ -8,6 +8,7 @@
 //   /gas/origin, /gas/spacing (x, y, z; m), /gas/cells (nx, ny, nz)
 //   /particles/position, velocity, angular_velocity, drag_force   [N][3]
 //   /particles/radius, void_fraction                              [N]
+//   /particles/connectivity                                       [N]  0 .. N-1 (int64, for XDMF)
 //   root attributes: time_s (coupled time), dem_time_s (DEM clock, settling included), format, program.
 // The cell arrays are stored in Grid::cell order (x fastest), which is C order [k][j][i]: XDMF's and
 // HDF5's slowest-first dimension order lists them as z y x. beta (the gas-particle exchange coefficient,
