@@ -44,6 +44,8 @@ constexpr double kStiffness[2] = {200, 2000};     // B, N/m
 constexpr double kKtOverKnLow = 0.10;             // C at -1
 constexpr double kRestitution[2] = {0.50, 0.98};  // D
 constexpr double kTangentialELow = 0.10;          // E at -1
+constexpr double kWallFriction = 0.10;           // Table 3.6, held
+constexpr double kWallRestitution = 0.97;        // Table 3.6, held
 
 const std::array<std::string, 3> kFactors{"A", "B", "D"};
 // Responses: summary key, Table 5.1 column, scale from the table's unit to SI.
@@ -101,13 +103,17 @@ int bit(int run, int factor) { return (run >> factor) & 1 ? 1 : -1; }
 
 json corner_case(const json& base, const Corner& k, const Settings& s) {
   json j = base;
+  // The factors are particle-particle values; the walls keep Table 3.6's friction 0.1 and e 0.97 (the
+  // thesis lists them apart). The wall stiffness follows B: Table 3.6 gives one spring constant.
   json& contact = j["dem"]["contact"];
   contact["mu"] = kFriction[k.level[0] > 0];
   contact["kn_N_per_m"] = kStiffness[k.level[1] > 0];
   contact["kt_over_kn"] = kKtOverKnLow;
   contact["e_t"] = kTangentialELow;
+  j["dem"]["wall_contact"] = {{"mu", kWallFriction}};
   j["dem"]["restitution"]["kind"] = "constant";
   j["dem"]["restitution"]["e"] = kRestitution[k.level[2] > 0];
+  j["dem"]["restitution"]["wall_e"] = kWallRestitution;
   j["dem"]["time"]["duration_s"] = s.settle;  // the bed re-settles at the corner's stiffness
   j["dem"]["threads"] = 1;
   j["coupling"]["duration_s"] = s.duration;

@@ -171,16 +171,28 @@ void read_particle_group(Fields f, const std::filesystem::path& base, Simulation
   }
 }
 
-void read_contact(Fields f, SimulationSetup& s) {
-  ContactParameters& c = s.contact;
-  c.kn_N_per_m = f.number("kn_N_per_m");
-  c.kt_N_per_m = f.has("kt_N_per_m") ? f.number("kt_N_per_m") : f.number("kt_over_kn", 2.0 / 7.0) * c.kn_N_per_m;
+// `defaults`: the values of keys left out (a wall contact inherits the particles' parameters).
+ContactParameters read_contact_parameters(Fields& f, const ContactParameters* defaults) {
+  ContactParameters c;
+  auto number = [&](const char* key, double fallback) { return defaults ? f.number(key, fallback) : f.number(key); };
+  c.kn_N_per_m = number("kn_N_per_m", defaults ? defaults->kn_N_per_m : 0);
+  if (f.has("kt_N_per_m"))
+    c.kt_N_per_m = f.number("kt_N_per_m");
+  else if (f.has("kt_over_kn") || !defaults)
+    c.kt_N_per_m = f.number("kt_over_kn", 2.0 / 7.0) * c.kn_N_per_m;
+  else
+    c.kt_N_per_m = defaults->kt_N_per_m / defaults->kn_N_per_m * c.kn_N_per_m;
   if (f.has("kt_N_per_m")) f.number("kt_over_kn", 0.0);  // both given: kt_N_per_m wins; mark as read
-  c.mu = f.number("mu");
-  c.e_t = f.optional_number("e_t");
-  c.eta_t_over_eta_n = f.number("eta_t_over_eta_n", 0.5);
-  s.damping_at_half_step = f.boolean("damping_at_half_step", false);
+  c.mu = number("mu", defaults ? defaults->mu : 0);
+  c.e_t = f.has("e_t") || !defaults ? f.optional_number("e_t") : defaults->e_t;
+  c.eta_t_over_eta_n = f.number("eta_t_over_eta_n", defaults ? defaults->eta_t_over_eta_n : 0.5);
   c.validate();
+  return c;
+}
+
+void read_contact(Fields f, SimulationSetup& s) {
+  s.contact = read_contact_parameters(f, nullptr);
+  s.damping_at_half_step = f.boolean("damping_at_half_step", false);
 }
 
 RestitutionSpec read_restitution(Fields f, const std::filesystem::path& base) {
@@ -189,7 +201,10 @@ RestitutionSpec read_restitution(Fields f, const std::filesystem::path& base) {
   const auto kinds = restitution_kinds();
   if (std::find(kinds.begin(), kinds.end(), r.kind) == kinds.end())
     throw Error(f.path("kind") + ": unknown restitution kind '" + r.kind + "' (known: constant, table, thornton)");
-  if (r.kind == "constant") r.constant_e = f.number("e");
+  if (r.kind == "constant") {
+    r.constant_e = f.number("e");
+    r.wall_constant_e = f.optional_number("wall_e");
+  }
   if (f.has("table")) r.table = resolve(base, f.text("table"));
   if (f.has("materials_file")) r.materials_file = resolve(base, f.text("materials_file"));
   r.low_speed.e_max = f.number("e_max", r.low_speed.e_max);
@@ -236,6 +251,10 @@ Case case_from_json(const json& j, const std::filesystem::path& base, const std:
     if (!groups.is_array() || groups.empty()) throw Error("case.particles must be a non-empty array of groups");
     for (const json& group : groups) read_particle_group(Fields(group, "particles[]"), base, c.setup, materials);
     read_contact(Fields(f.raw("contact"), "contact"), c.setup);
+    if (f.has("wall_contact")) {
+      Fields w(f.raw("wall_contact"), "wall_contact");
+      c.setup.wall_contact = read_contact_parameters(w, &c.setup.contact);
+    }
     c.restitution = read_restitution(Fields(f.raw("restitution"), "restitution"), base);
     read_time(Fields(f.raw("time"), "time"), c);
     if (f.has("neighbor")) {

@@ -15,12 +15,17 @@ namespace {
 
 class ConstantRestitution final : public RestitutionModel {
  public:
-  explicit ConstantRestitution(double e) : e_(e) { check_restitution(e, "constant restitution e"); }
-  double coefficient(const ImpactInfo&) const override { return e_; }
-  std::string description() const override { return "constant " + format_sig(e_, 4); }
+  ConstantRestitution(double e, double wall_e) : e_(e), wall_e_(wall_e) {
+    check_restitution(e, "constant restitution e");
+    check_restitution(wall_e, "constant restitution wall_e");
+  }
+  double coefficient(const ImpactInfo& impact) const override { return impact.partner_is_wall ? wall_e_ : e_; }
+  std::string description() const override {
+    return "constant " + format_sig(e_, 4) + (wall_e_ != e_ ? ", walls " + format_sig(wall_e_, 4) : "");
+  }
 
  private:
-  double e_;
+  double e_, wall_e_;
 };
 
 // The low-speed rule around a dynamic law (see LowSpeedRule).
@@ -50,7 +55,7 @@ struct Kind {
 const std::vector<Kind>& registry() {
   static const std::vector<Kind> kinds{
       {"constant", [](const RestitutionSpec& s, const std::vector<std::string>&) {
-         return std::shared_ptr<const RestitutionModel>(std::make_shared<ConstantRestitution>(s.constant_e));
+         return std::shared_ptr<const RestitutionModel>(std::make_shared<ConstantRestitution>(s.constant_e, s.wall_constant_e.value_or(s.constant_e)));
        }},
       {"table", [](const RestitutionSpec& s, const std::vector<std::string>& names) {
          return std::shared_ptr<const RestitutionModel>(

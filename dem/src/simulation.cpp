@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <numbers>
 
 #include "cor/common/error.hpp"
@@ -123,6 +124,7 @@ std::vector<PlaneWall> box_walls(const Vec3& lo, const Vec3& hi, int material, b
 
 Simulation::Simulation(SimulationSetup setup) : setup_(std::move(setup)) {
   setup_.contact.validate();
+  if (setup_.wall_contact) setup_.wall_contact->validate();
   if (!setup_.restitution) throw Error("no restitution model given");
   if (!is_finite(setup_.gravity)) throw Error("gravity must be finite");
   walls_ = setup_.walls;
@@ -230,13 +232,15 @@ void Simulation::choose_time_step() {
   std::vector<double> masses = mass_;
   std::sort(masses.begin(), masses.end());
   // The stiffest oscillation: the lightest pair, or the lightest particle on a wall (m_eff = m).
-  double m_eff = masses.size() >= 2 ? masses[0] * masses[1] / (masses[0] + masses[1]) : masses[0];
-  if (walls_.empty() && masses.size() < 2) m_eff = masses[0];
-  const ContactParameters& c = setup_.contact;
   // Tangential oscillation of a solid sphere: effective mass m_eff / (1 + m R^2 / I) = 2/7 m_eff.
-  const double normal_tc = contact_time(m_eff, c.kn_N_per_m);
-  const double tangential_tc = contact_time(2.0 / 7.0 * m_eff, c.kt_N_per_m);
-  shortest_contact_time_ = std::min(normal_tc, tangential_tc);
+  auto shortest = [](double m_eff, const ContactParameters& c) {
+    return std::min(contact_time(m_eff, c.kn_N_per_m), contact_time(2.0 / 7.0 * m_eff, c.kt_N_per_m));
+  };
+  shortest_contact_time_ = std::numeric_limits<double>::infinity();
+  if (masses.size() >= 2)
+    shortest_contact_time_ = shortest(masses[0] * masses[1] / (masses[0] + masses[1]), setup_.contact);
+  if (!walls_.empty() || masses.size() < 2)
+    shortest_contact_time_ = std::min(shortest_contact_time_, shortest(masses[0], wall_contact_parameters()));
   if (!setup_.dt_s) {
     dt_ = shortest_contact_time_ / setup_.steps_per_contact;
     return;
@@ -480,7 +484,7 @@ void Simulation::rebuild_in_team(const std::vector<int>* new_to_old) {
   team_barrier();
 }
 
-void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, int thread) {
+void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, const ContactParameters& p, int thread) {
   double e = 1;
   try {
     e = setup_.restitution->coefficient(impact);
@@ -490,7 +494,6 @@ void Simulation::start_contact(ContactHistory& h, const ImpactInfo& impact, int 
     if (!thread_error_[thread]) thread_error_[thread] = std::current_exception();
     thread_flag(thread, kFailed) = 1;
   }
-  const ContactParameters& p = setup_.contact;
   h.active = true;
   h.spring = {};
   h.e = e;
@@ -541,10 +544,10 @@ void Simulation::wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Ve
     if (first_step) {
       ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], walls_[w].material, temperature_[i],
                         temperature_[i], radius, mass_[i], true};
-      start_contact(h, impact, thread_index());
+      start_contact(h, impact, wall_contact_parameters(), thread_index());
     }
     Vec3 ft;
-    force += lsd_force<kPredicted>(k, setup_.contact, dt_, h, first_step, ft);
+    force += lsd_force<kPredicted>(k, wall_contact_parameters(), dt_, h, first_step, ft);
     torque -= cross(normal, ft) * k.lever_i;
   }
 }
@@ -602,7 +605,7 @@ void Simulation::pair_forces(int thread) {
         if (!kPredicted) k.m_eff = 1.0 / (inv_mass_i + inv_mass_[j]);
         ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], material_[j], temperature_[i],
                           temperature_[j], ri * rj / radsum, k.m_eff, false};
-        start_contact(h, impact, thread);
+        start_contact(h, impact, params, thread);
       }
       Vec3 ft;
       const Vec3 f = lsd_force<kPredicted>(k, params, dt, h, first_step, ft);
@@ -706,20 +709,21 @@ Energies Simulation::energies() const {
     e.rotational_J += 0.5 * norm2(w_[i]) / inv_inertia_[i];
     e.gravitational_J -= mass_[i] * dot(setup_.gravity, x_[i]);
   }
-  const ContactParameters& c = setup_.contact;
-  auto spring_energy = [&](const ContactHistory& h, double overlap) {
+  auto spring_energy = [](const ContactParameters& c, const ContactHistory& h, double overlap) {
     return 0.5 * c.kn_N_per_m * overlap * overlap + 0.5 * c.kt_N_per_m * norm2(h.spring);
   };
   for (size_t p = 0; p < neighbors_.size(); ++p) {
     const ContactHistory& h = neighbors_.history(p);
     if (!h.active) continue;
     const int i = neighbors_.first(p), j = neighbors_.second(p);
-    e.elastic_J += spring_energy(h, std::max(0.0, radius_[i] + radius_[j] - norm(x_[i] - x_[j])));
+    e.elastic_J += spring_energy(setup_.contact, h, std::max(0.0, radius_[i] + radius_[j] - norm(x_[i] - x_[j])));
   }
   for (size_t w = 0; w < walls_.size(); ++w)
     for (size_t i = 0; i < x_.size(); ++i) {
       const ContactHistory& h = wall_history(w, i);
-      if (h.active) e.elastic_J += spring_energy(h, std::max(0.0, radius_[i] - dot(x_[i] - walls_[w].point, walls_[w].normal)));
+      if (h.active)
+        e.elastic_J += spring_energy(wall_contact_parameters(), h,
+                                     std::max(0.0, radius_[i] - dot(x_[i] - walls_[w].point, walls_[w].normal)));
     }
   return e;
 }

@@ -98,3 +98,42 @@ TEST(BinaryCollision, FrictionlessObliqueKeepsTangentialVelocity) {
   EXPECT_NEAR(sim.velocities()[0].z, 0.8, 1e-3 * 0.8);
   EXPECT_NEAR(norm(sim.angular_velocities()[0]), 0.0, 1e-12);
 }
+
+// Separate particle-wall parameters (MFIX's KN_W, MEW_W, DES_EN_WALL_INPUT): a sphere on a wall and a pair
+// of spheres in one run, each contact with its own stiffness and e. References: the LSD binary
+// collision returns e exactly, and lasts t_c = pi / sqrt(k/m_eff - (eta/2m_eff)^2) (Eq. 48), with m_eff = m
+// on the wall and m/2 for the equal pair.
+TEST(BinaryCollision, WallContactParametersApplyToWallContactsOnly) {
+  SimulationSetup s = lsd_setup(0.5, 1e4, 0.3);
+  s.wall_contact = s.contact;
+  s.wall_contact->kn_N_per_m = 4e4;
+  s.wall_contact->kt_N_per_m = 2.0 / 7.0 * 4e4;
+  RestitutionSpec spec;
+  spec.constant_e = 0.5;
+  spec.wall_constant_e = 0.9;
+  s.restitution = make_restitution(spec, {"default"});
+  s.steps_per_contact = 400;
+  const double r = 0.002, gap = 1e-4;
+  s.walls = {{"floor", {0, 0, 0}, {0, 0, 1}, 0}};
+  s.particles = {sphere({0, 0, r + gap}, r, 2500, {0, 0, -1.0}),                      // onto the floor
+                 sphere({0.05, 0, 0.05}, r, 2500, {0.5, 0, 0}),                     // the pair, far above it
+                 sphere({0.05 + 2 * r + gap, 0, 0.05}, r, 2500, {-0.5, 0, 0})};
+  Simulation sim(s);
+  const double m = sim.mass(0);
+  auto expected_duration = [](double e, double m_eff, double k) {
+    return contact_time(m_eff, k, damping_from_restitution(e, m_eff, k));
+  };
+  double wall_time = 0, pair_time = 0;
+  for (long step = 0; step < 200000 && (wall_time == 0 || pair_time == 0 || sim.wall_contacts() + sim.particle_contacts());
+       ++step) {
+    sim.step();
+    wall_time += sim.wall_contacts() ? sim.dt() : 0;
+    pair_time += sim.particle_contacts() ? sim.dt() : 0;
+  }
+  EXPECT_NEAR(sim.velocities()[0].z / 1.0, 0.9, 1e-3 * 0.9);
+  EXPECT_NEAR((sim.velocities()[2].x - sim.velocities()[1].x) / 1.0, 0.5, 1e-3 * 0.5);
+  // Within three steps (the contact starts and ends between steps).
+  EXPECT_NEAR(wall_time, expected_duration(0.9, m, 4e4), 3 * sim.dt());
+  EXPECT_NEAR(pair_time, expected_duration(0.5, m / 2, 1e4), 3 * sim.dt());
+  EXPECT_GT(std::abs(wall_time - pair_time), 10 * sim.dt());  // the two really differ
+}

@@ -69,6 +69,17 @@ TEST(Case, RefusesUnknownFieldsAndBadValues) {
   fails_with("/contact/kn", 1e4, "unknown field 'kn'");
   fails_with("/time/stepz", 3, "unknown field");
   fails_with("/particles/0/insert", "cloud", "must be \"lattice\" or \"file\"");
+  fails_with("/restitution/wall_e", 1.5, "(0, 1]");
+  fails_with("/wall_contact", nlohmann::json{{"kn", 1e4}}, "unknown field 'kn'");
+  fails_with("/wall_contact", nlohmann::json{{"mu", -1}}, "mu must be >= 0");
+  // A wall contact inherits what it does not give: here k_n and k_t/k_n from the particles' contact.
+  nlohmann::json walls = good;
+  walls["wall_contact"] = {{"mu", 0.1}, {"kn_N_per_m", 2e4}};
+  const auto wall = case_from_json(walls, ".", "walls").setup.wall_contact;
+  ASSERT_TRUE(wall.has_value());
+  EXPECT_EQ(wall->mu, 0.1);
+  EXPECT_EQ(wall->kn_N_per_m, 2e4);
+  EXPECT_NEAR(wall->kt_N_per_m, 2.0 / 7.0 * 2e4, 1e-9);
   nlohmann::json table = good;
   table["restitution"] = {{"kind", "table"}};
   table["particles"][0]["material"] = "unobtainium";

@@ -46,6 +46,7 @@ struct LowSpeedRule {
 struct RestitutionSpec {
   std::string kind = "constant";
   double constant_e = 0.9;                     // kind constant
+  std::optional<double> wall_constant_e;       // kind constant: e against walls (none: constant_e)
   std::optional<std::filesystem::path> table;  // kind table: a coefficient table JSON; default the thesis's
   std::optional<std::filesystem::path> materials_file;  // table/thornton: materials beyond the bundled ones
   LowSpeedRule low_speed;

@@ -50,6 +50,8 @@ struct SimulationSetup {
   std::vector<PlaneWall> walls;
   std::vector<std::string> material_names{"default"};
   ContactParameters contact;
+  // Particle-wall contacts, when they differ from particle-particle ones (MFIX's KN_W, MEW_W, ...).
+  std::optional<ContactParameters> wall_contact;
   std::shared_ptr<const RestitutionModel> restitution;
   Vec3 gravity{0, 0, -9.81};
   std::optional<double> dt_s;          // none: contact time / steps_per_contact
@@ -97,6 +99,9 @@ class Simulation {
   const std::vector<PlaneWall>& walls() const { return walls_; }
   const RestitutionModel& restitution() const { return *setup_.restitution; }
   const ContactParameters& contact_parameters() const { return setup_.contact; }
+  const ContactParameters& wall_contact_parameters() const {
+    return setup_.wall_contact ? *setup_.wall_contact : setup_.contact;
+  }
 
   // Extra force per particle (N; e.g. gas drag from a CFD coupling), added to gravity and the contacts at
   // every step until replaced; it enters the velocity-Verlet kicks like gravity. Empty: none. Index =
@@ -142,7 +147,7 @@ class Simulation {
   void team_barrier() const;
   bool any_thread_flag(int which) const;
   int& thread_flag(int thread, int which) { return thread_flags_[static_cast<size_t>(thread * kFlagStride + which)]; }
-  void start_contact(ContactHistory& h, const ImpactInfo& impact, int thread);
+  void start_contact(ContactHistory& h, const ImpactInfo& impact, const ContactParameters& p, int thread);
   void handle_bad_state();
   void remove_particles(const std::vector<char>& leaving);
   void rethrow_thread_errors();
