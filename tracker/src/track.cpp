@@ -190,10 +190,9 @@ void median_background(const FrameSource& source, int count, cv::Mat& median) {
   if (band_unreadable) throw Error(source.description() + ": no readable frame for part of the median background");
 }
 
-// Each row replaced by its median: a reference for a back-lit view whose particle never leaves its
-// place by more than its size but covers less than half of each row (the plate's rows stay as they are).
-// Of the frame's own pixel type: the median is one of the row's values.
-// In place; 8-bit rows by their histograms, others by selection.
+// Each row replaced by its median (in place; 8-bit rows by their histograms): a reference for a back-lit
+// view whose particle never leaves its place by more than its size but covers less than half of each row
+// (the plate's rows stay as they are). The median is one of the row's values, so the type is kept.
 void replace_rows_by_medians(cv::Mat& frame) {
   const size_t middle = static_cast<size_t>(frame.cols) / 2;
   cv::Mat row;
@@ -252,7 +251,7 @@ cv::Mat automatic_background(const FrameSource& source, const TrackOptions& opti
   cv::Mat& check_reference = first;
   median.copyTo(check_reference);
   replace_rows_by_medians(check_reference);
-  const bool quick = in_first->diameter_px >= 16;
+  const bool quick = in_first->diameter_px >= 16;  // four 4x4 blocks across: the block search sees it
   if (!find_particle(check_reference, median, options.detect, full_scale, quick)) {
     warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +
                        std::to_string(std::min<size_t>(options.median_frames, source.size())) + " frames");
