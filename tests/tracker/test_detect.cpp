@@ -139,6 +139,25 @@ TEST(Detect, SmallParticleInALargeFrameIsFound) {
   }
 }
 
+// The quick whole-frame search (no full-resolution fallback), used to check a reference: particles of
+// 16 px and more are found by the block search alone, as precisely; a blank frame shows nothing.
+TEST(Detect, QuickSearchFindsParticlesTheBlocksSee) {
+  cv::Mat bg = background(480, 360, 330);
+  DetectOptions quick;
+  quick.full_resolution_fallback = false;
+  Detector det(bg, quick);
+  for (double r : {8.0, 12.0, 30.0}) {
+    const double cx = 201.6, cy = 140.3;
+    Detection d = det.detect(draw(bg, cx, cy, r, 25, 0, 3, 5));
+    ASSERT_TRUE(d.found) << "radius " << r;
+    EXPECT_NEAR(d.x_px, cx, 0.1) << "radius " << r;
+    EXPECT_NEAR(d.y_px, cy, 0.1) << "radius " << r;
+  }
+  const Detection blank = det.detect(draw(bg, 0, 0, 0, 25, 0, 3, 6));
+  EXPECT_FALSE(blank.found);
+  EXPECT_EQ(blank.flags, kNoParticle);
+}
+
 // Reference: OpenCV's cv::connectedComponentsWithStats (8-connectivity). On random images of several
 // densities (many touching, diagonal and nested shapes) both give the same partition of the pixels, with
 // the same area and bounding box for each component, and ours numbers them in raster order.
