@@ -6,15 +6,18 @@
 # iterations.
 # With TOLERANCE the pressure solve's relative tolerance (gas.pressure_tolerance, default the case's 1e-10)
 # changes; the largest cell mass imbalance over the inflow (continuity_residual) is printed to judge it.
+# With DEM_THREADS the DEM's thread count (dem.threads, default the case's 0: all cores) changes.
 #   bench/cfd/full_bed_speed.sh [COR_BINARY] [SLICE_S (default 0.002)] [WORK_DIR (default out/bench/cfd_full)]
-#                               [TOLERANCE]
+#                               [TOLERANCE] [DEM_THREADS]
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 cor=${1:-$here/build/apps/cor/cor}
 slice=${2:-0.002}
 work=${3:-$here/out/bench/cfd_full}
 tolerance=${4:-}
+dem_threads=${5:-}
 mkdir -p "$work"
+work=$(cd "$work" && pwd)  # absolute: the slice case names the settled bed by path
 
 if [[ ! -f "$work/settled/settled.csv" ]]; then
   echo "settling 44,800 beads (once; cached in $work/settled)"
@@ -32,7 +35,8 @@ EOF
   echo "settling took $(python3 -c "print(round($(date +%s.%N) - $t0, 1))") s wall"
 fi
 
-python3 - "$here/bench/cfd/spouted_full.json" "$work/slice_case.json" "$work/settled/settled.csv" "$slice" "$tolerance" <<'EOF'
+python3 - "$here/bench/cfd/spouted_full.json" "$work/slice_case.json" "$work/settled/settled.csv" "$slice" "$tolerance" \
+  "$dem_threads" <<'EOF'
 import json, sys
 
 j = json.load(open(sys.argv[1]))
@@ -47,11 +51,13 @@ j["coupling"]["average_from_s"] = 0.0
 j["coupling"]["series_every"] = 1
 if sys.argv[5]:
     j["gas"]["pressure_tolerance"] = float(sys.argv[5])
+if sys.argv[6]:
+    j["dem"]["threads"] = int(sys.argv[6])
 json.dump(j, open(sys.argv[2], "w"), indent=2)
 EOF
-slice_dir="$work/slice${tolerance:+_tol$tolerance}"
+slice_dir="$work/slice${tolerance:+_tol$tolerance}${dem_threads:+_threads$dem_threads}"
 "$cor" dem run "$work/slice_case.json" --out "$slice_dir" --quiet
-python3 - "$slice_dir/summary.json" "$slice_dir/series.csv" <<'EOF'
+python3 - "$slice_dir/summary.json" "$slice_dir/series.csv" "$work/slice_case.json" <<'EOF'
 import csv, json, sys
 s = json.load(open(sys.argv[1]))
 rows = list(csv.DictReader(line for line in open(sys.argv[2]) if not line.startswith("#")))
@@ -64,5 +70,6 @@ print(f"full spouted bed B1: {s['particles']} particles, {s['cells'][0]} x {s['c
 print(f"  DEM steps per gas step {min(ratio)}-{max(ratio)}, pressure iterations per step mean "
       f"{sum(iters) / max(len(iters), 1):.0f}, {s['wall_time_coupled_s'] / max(s['gas_steps'], 1):.3f} s wall per gas step")
 print(f"  pressure tolerance {s['pressure_tolerance']:g}: worst cell mass imbalance {imbalance:.2e} of the inflow")
+print(f"  DEM threads {json.load(open(sys.argv[3]))['dem']['threads']} (0: all cores)")
 print(f"  wall time per simulated second: {per_s:.0f} s = {per_s / 60:.1f} min (target <= 20 min)")
 EOF

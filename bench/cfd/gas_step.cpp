@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 
 #include "cor/cfd/drag.hpp"
 #include "cor/cfd/solver.hpp"
@@ -46,22 +47,30 @@ int main(int argc, char** argv) {
           exchange.beta[id] = (1 - kBedEps) * k;
         }
     gas.initialise_void_fraction(eps);
-    double wall = 0, simulated = 0, worst = 0;
+    // CPU time besides wall: on the shared machine a loaded core stretches the wall time.
+    auto cpu_seconds = [] {
+      timespec ts{};
+      clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+      return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+    };
+    double wall = 0, cpu = 0, simulated = 0, worst = 0;
     long iterations = 0;
     for (int s = 0; s < steps; ++s) {
       const double dt = std::min(0.9 * gas.max_stable_dt(), 1e-3);
       gas.set_void_fraction(eps);
       const auto t0 = std::chrono::steady_clock::now();
+      const double c0 = cpu_seconds();
       const StepReport r = gas.step(dt, &exchange);
+      cpu += cpu_seconds() - c0;
       wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       simulated += dt;
       iterations += r.pressure_iterations;
       if (r.inflow_m3_s > 0) worst = std::max(worst, r.max_continuity_residual_m3_s / r.inflow_m3_s);
     }
-    std::printf("gas step, %zu cells, tolerance %g: %.4f s wall per step, %.0f pressure iterations per step, "
-                "dt %.2e s (last), worst cell imbalance %.2e of the inflow; gas alone %.0f s wall per simulated s\n",
-                n, tolerance, wall / steps, static_cast<double>(iterations) / steps, simulated / steps, worst,
-                wall / simulated);
+    std::printf("gas step, %zu cells, tolerance %g: %.4f s wall (%.4f s CPU) per step, %.1f pressure iterations per "
+                "step, dt %.2e s (mean), worst cell imbalance %.2e of the inflow; gas alone %.0f s wall per simulated s\n",
+                n, tolerance, wall / steps, cpu / steps, static_cast<double>(iterations) / steps, simulated / steps,
+                worst, wall / simulated);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_cfd_gas_step: %s\n", e.what());

@@ -31,6 +31,7 @@ void Coupling::spread(size_t particle, const Vec3& x, double diameter) {
   std::array<std::array<double, kMaxReach>, 3> weight;
   std::array<std::array<size_t, kMaxReach>, 3> offset;
   std::array<int, 3> count{};
+  std::array<double, 3> inverse_total{};
   const std::array<size_t, 3> stride{1, static_cast<size_t>(grid_.n(0)),
                                      static_cast<size_t>(grid_.n(0)) * grid_.n(1)};
   for (int a = 0; a < 3; ++a) {
@@ -46,12 +47,14 @@ void Coupling::spread(size_t particle, const Vec3& x, double diameter) {
       total += w;
     }
     if (!(total > 0)) throw Error("coupling: particle " + std::to_string(particle) + " reaches no cell centre");
-    for (int m = 0; m < count[a]; ++m) weight[a][m] /= total;
+    inverse_total[a] = 1 / total;
   }
+  const double scale = inverse_total[0] * inverse_total[1] * inverse_total[2];
   for (int k = 0; k < count[2]; ++k)
-    for (int j = 0; j < count[1]; ++j)
-      for (int i = 0; i < count[0]; ++i)
-        weights_.push_back({offset[0][i] + offset[1][j] + offset[2][k], weight[0][i] * weight[1][j] * weight[2][k]});
+    for (int j = 0; j < count[1]; ++j) {
+      const double wjk = scale * weight[1][j] * weight[2][k];
+      for (int i = 0; i < count[0]; ++i) weights_.push_back({offset[0][i] + offset[1][j] + offset[2][k], wjk * weight[0][i]});
+    }
 }
 
 void Coupling::deposit(const ParticleView& particles) {
@@ -90,6 +93,7 @@ ParticleForces Coupling::forces(const ParticleView& particles, const GasSolver& 
   return out;
 }
 
+// Only the cells some particle reaches (those holding solids: a bed fills a fifth of the spouted bed's box).
 void Coupling::sample_gas(const GasSolver& gas) const {
   cell_velocity_.resize(grid_.cell_count());
   cell_pressure_gradient_.resize(grid_.cell_count());
@@ -97,6 +101,7 @@ void Coupling::sample_gas(const GasSolver& gas) const {
     for (int j = 0; j < grid_.n(1); ++j)
       for (int i = 0; i < grid_.n(0); ++i) {
         const size_t id = grid_.cell(i, j, k);
+        if (!(solids_[id] > 0)) continue;
         cell_velocity_[id] = gas.cell_velocity({i, j, k});
         cell_pressure_gradient_[id] = gas.cell_pressure_gradient({i, j, k});
       }

@@ -180,7 +180,8 @@ double GasSolver::neighbour_value(int axis, const Index3& f, size_t id, int alon
 double GasSolver::transverse_velocity(int axis, const Index3& f, int component) const {
   const std::vector<double>& v = u_.component[component];
   const size_t lift = face_stride_[component][component], side = face_stride_[component][axis];
-  const size_t first = grid_.face(component, shifted(f, axis, -1));
+  const std::array<size_t, 3>& stride = face_stride_[component];
+  const size_t first = f[0] * stride[0] + f[1] * stride[1] + f[2] * stride[2] - side;  // the face at f - e_axis
   const double below = v[first] + v[first + lift];
   if (f[axis] >= grid_.n(axis)) return 0.5 * below;
   return 0.25 * (below + v[first + side] + v[first + side + lift]);

@@ -135,6 +135,12 @@ BedRun run_bed(const BedShape& shape, const std::vector<dem::Vec3>& settled, con
     dp += s.pressure_drop_Pa;
     h += s.bed_height_m;
   }
+  // sample() sums the kinetic energies itself (the DEM's energies() also walks every contact): the same.
+  const dem::Energies e = sim.energies();
+  const BedSample last = cpl.sample();
+  const double n = static_cast<double>(sim.size());
+  EXPECT_NEAR(last.ke_translational_J * n, e.translational_J, 1e-12 * e.translational_J);
+  EXPECT_NEAR(last.ke_rotational_J * n, e.rotational_J, 1e-12 * e.rotational_J);
   r.dp_over_weight = dp / static_cast<double>(steps - from) / weight;
   r.expansion = h / static_cast<double>(steps - from) / h0;
   return r;
