@@ -63,7 +63,8 @@ TEST(CfdCli, DemRunOnTheSpoutedSampleWritesTheContractAndShowsTheSpout) {
   EXPECT_EQ(s, json::parse(cor::read_text_file(out / "summary.json")));
 
   const cor::CsvTable p = cor::read_csv(out / "profiles.csv");
-  const size_t ch = p.column("height_m"), cx = p.column("x_m"), cv = p.column("vy_mps");
+  // column() throws for a missing column: the contract's columns are checked under the sanitizers too.
+  [[maybe_unused]] const size_t ch = p.column("height_m"), cx = p.column("x_m"), cv = p.column("vy_mps");
   ASSERT_EQ(p.size(), 16u);  // 2 heights x 8 bins, x ascending within a height
 #ifndef COR_TEST_SANITIZED
   // A spout at 0.03 m above the floor (half the settled bed): up over the slot (the two central bins of 8,

@@ -9,7 +9,6 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <regex>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -106,7 +105,6 @@ std::vector<Element> parse_xml(const std::string& xml) {
   std::vector<Element> out;
   std::vector<size_t> open;  // indices into out
   size_t pos = 0;
-  const std::regex attribute(R"re(([A-Za-z_]+)="([^"]*)")re");
   while ((pos = xml.find('<', pos)) != std::string::npos) {
     const size_t end = xml.find('>', pos);
     if (end == std::string::npos) throw cor::Error("unterminated tag");
@@ -121,8 +119,12 @@ std::vector<Element> parse_xml(const std::string& xml) {
     }
     Element e;
     e.name = tag.substr(0, tag.find_first_of(" /"));
-    for (std::sregex_iterator m(tag.begin(), tag.end(), attribute), none; m != none; ++m)
-      e.attributes[(*m)[1]] = (*m)[2];
+    // key="value" pairs: the key is the word before each =", the value runs to the next quote.
+    for (size_t eq = tag.find("=\""); eq != std::string::npos; eq = tag.find("=\"", eq + 2)) {
+      const size_t key_start = tag.rfind(' ', eq) + 1, value_end = tag.find('"', eq + 2);
+      e.attributes[tag.substr(key_start, eq - key_start)] = tag.substr(eq + 2, value_end - eq - 2);
+      eq = value_end;
+    }
     for (size_t i : open) e.ancestors.push_back(out[i].name);
     out.push_back(e);
     if (!tag.ends_with("/")) open.push_back(out.size() - 1);
