@@ -40,18 +40,6 @@ void for_each_row(const Index3& n, Fn&& fn) {
     }
 }
 
-// The same rows in reverse order (k, then j, descending).
-template <class Fn>
-void for_each_row_backward(const Index3& n, Fn&& fn) {
-  const size_t padded_row = static_cast<size_t>(n[0]) + 2;
-  for (int k = n[2]; k-- > 0;)
-    for (int j = n[1]; j-- > 0;) {
-      const Row row{(static_cast<size_t>(k + 1) * (n[1] + 2) + (j + 1)) * padded_row + 1,
-                    face_index(n, 0, 0, j, k), face_index(n, 1, 0, j, k), face_index(n, 2, 0, j, k)};
-      fn(row, j, k);
-    }
-}
-
 double dot(const std::vector<double>& a, const std::vector<double>& b) {
   double s = 0;
   for (size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
@@ -187,26 +175,66 @@ void MultigridPressureSolver::residual(Level& level) {
   });
 }
 
-void MultigridPressureSolver::gauss_seidel_forward(Level& level) {
-  const Stencil s = stencil_of(level);
-  double* x = level.x.data();
-  for_each_row(level.n, [&](const Row& row, int, int) {
-    for (int i = 0; i < level.n[0]; ++i) {
-      const size_t c = row.cell + i;
-      x[c] = (level.b[c] + s.neighbours(row, i, x)) * level.inverse_diagonal[c];
-    }
-  });
+namespace {
+
+Row row_at(const Index3& n, int j, int k) {
+  return {(static_cast<size_t>(k + 1) * (n[1] + 2) + (j + 1)) * (static_cast<size_t>(n[0]) + 2) + 1,
+          face_index(n, 0, 0, j, k), face_index(n, 1, 0, j, k), face_index(n, 2, 0, j, k)};
 }
 
+// One Gauss-Seidel update of cell i of a row.
+template <class Level>
+void relax(Level& level, const Stencil& s, const Row& row, int i) {
+  const size_t c = row.cell + i;
+  level.x[c] = (level.b[c] + s.neighbours(row, i, level.x.data())) * level.inverse_diagonal[c];
+}
+
+}  // namespace
+
+// Lexicographic Gauss-Seidel (x fastest, then y, then z), two rows at a time: cell i - 1 of row j + 1 is
+// updated right after cell i of row j, which is all it needs from row j, so the result is the plain
+// sweep's while the two rows' recurrences through x[c - 1] interleave (one alone is latency-bound).
+void MultigridPressureSolver::gauss_seidel_forward(Level& level) {
+  const Stencil s = stencil_of(level);
+  const Index3& n = level.n;
+  for (int k = 0; k < n[2]; ++k) {
+    int j = 0;
+    for (; j + 1 < n[1]; j += 2) {
+      const Row lower = row_at(n, j, k), upper = row_at(n, j + 1, k);
+      relax(level, s, lower, 0);
+      for (int i = 1; i < n[0]; ++i) {
+        relax(level, s, lower, i);
+        relax(level, s, upper, i - 1);
+      }
+      relax(level, s, upper, n[0] - 1);
+    }
+    if (j < n[1]) {
+      const Row last = row_at(n, j, k);
+      for (int i = 0; i < n[0]; ++i) relax(level, s, last, i);
+    }
+  }
+}
+
+// The forward sweep's adjoint: the same updates in reverse order (so that the V-cycle is symmetric).
 void MultigridPressureSolver::gauss_seidel_backward(Level& level) {
   const Stencil s = stencil_of(level);
-  double* x = level.x.data();
-  for_each_row_backward(level.n, [&](const Row& row, int, int) {
-    for (int i = level.n[0]; i-- > 0;) {
-      const size_t c = row.cell + i;
-      x[c] = (level.b[c] + s.neighbours(row, i, x)) * level.inverse_diagonal[c];
+  const Index3& n = level.n;
+  for (int k = n[2]; k-- > 0;) {
+    int j = n[1] - 1;
+    for (; j >= 1; j -= 2) {
+      const Row upper = row_at(n, j, k), lower = row_at(n, j - 1, k);
+      relax(level, s, upper, n[0] - 1);
+      for (int i = n[0] - 2; i >= 0; --i) {
+        relax(level, s, upper, i);
+        relax(level, s, lower, i + 1);
+      }
+      relax(level, s, lower, 0);
     }
-  });
+    if (j >= 0) {
+      const Row last = row_at(n, j, k);
+      for (int i = n[0]; i-- > 0;) relax(level, s, last, i);
+    }
+  }
 }
 
 // Dense Cholesky of the coarsest level's matrix (at most kCoarsestCells rows).
