@@ -260,7 +260,11 @@ void GasSolver::assemble_pressure_equation(double dt) {
 }
 
 void GasSolver::solve_pressure(StepReport& report) {
-  pressure_solver_.update();
+  try {
+    pressure_solver_.update();
+  } catch (const Error& e) {
+    throw Error("pressure solve at step " + std::to_string(steps_ + 1) + ": " + e.what());
+  }
   std::copy(p_.begin(), p_.end(), p_next_.begin());  // warm start
   const PressureSolveResult r =
       pressure_solver_.solve(rhs_, p_next_, settings_.pressure_tolerance, settings_.pressure_max_iterations);

@@ -124,7 +124,13 @@ TEST(Gas, RejectsBadInputWithClearMessages) {
   strict.pressure_max_iterations = 1;
   strict.pressure_tolerance = 1e-14;
   GasSolver starved(grid, GasProperties{}, ok, strict);
+  const std::vector<double> velocity_before = starved.velocity().component[2];
   expect_error([&] { starved.step(1e-4); }, "pressure solve diverged at step 1");
+  expect_error([&] { starved.step(1e-4); }, "relative residual");
+  // The failed step left the state as it was (the solver's buffers are reused, the fields are not).
+  EXPECT_EQ(starved.steps(), 0);
+  EXPECT_EQ(starved.velocity().component[2], velocity_before);
+  for (double p : starved.pressure()) EXPECT_EQ(p, 0.0);
   expect_error([&] { solver.set_void_fraction(std::vector<double>(grid.cell_count(), 0.1)); }, "outside [0.2");
 }
 
