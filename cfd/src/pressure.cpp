@@ -29,15 +29,15 @@ struct Row {
   size_t cell, fx, fy, fz;
 };
 
+Row row_at(const Index3& n, int j, int k) {
+  return {(static_cast<size_t>(k + 1) * (n[1] + 2) + (j + 1)) * (static_cast<size_t>(n[0]) + 2) + 1,
+          face_index(n, 0, 0, j, k), face_index(n, 1, 0, j, k), face_index(n, 2, 0, j, k)};
+}
+
 template <class Fn>
 void for_each_row(const Index3& n, Fn&& fn) {
-  const size_t padded_row = static_cast<size_t>(n[0]) + 2;
   for (int k = 0; k < n[2]; ++k)
-    for (int j = 0; j < n[1]; ++j) {
-      const Row row{(static_cast<size_t>(k + 1) * (n[1] + 2) + (j + 1)) * padded_row + 1,
-                    face_index(n, 0, 0, j, k), face_index(n, 1, 0, j, k), face_index(n, 2, 0, j, k)};
-      fn(row, j, k);
-    }
+    for (int j = 0; j < n[1]; ++j) fn(row_at(n, j, k), j, k);
 }
 
 double dot(const std::vector<double>& a, const std::vector<double>& b) {
@@ -176,11 +176,6 @@ void MultigridPressureSolver::residual(Level& level) {
 }
 
 namespace {
-
-Row row_at(const Index3& n, int j, int k) {
-  return {(static_cast<size_t>(k + 1) * (n[1] + 2) + (j + 1)) * (static_cast<size_t>(n[0]) + 2) + 1,
-          face_index(n, 0, 0, j, k), face_index(n, 1, 0, j, k), face_index(n, 2, 0, j, k)};
-}
 
 // One Gauss-Seidel update of cell i of a row.
 template <class Level>

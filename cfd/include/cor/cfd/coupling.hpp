@@ -71,7 +71,7 @@ class Coupling {
   std::vector<double> eps_;
   std::vector<double> solids_;  // deposit's per-cell solid volume, kept to avoid a per-step allocation
   // forces()'s per-cell gas velocity and pressure gradient, sampled once per call rather than once per
-  // weight (scratch: forces() stays logically const).
+  // weight (scratch: forces() stays logically const, but two threads must not call it on one Coupling).
   mutable std::vector<Vec3> cell_velocity_, cell_pressure_gradient_;
   double solids_on_grid_ = 0, clipped_ = 0;
 };
