@@ -8,7 +8,7 @@
 //
 //   bench_cfd_factorial [--case data_samples/dem/spouted_small.json] [--out out/bench/cfd_factorial]
 //                       [--duration 2.5] [--average-from 0.5] [--settle 0.1] [--jobs 1]
-//                       [--max-dem-steps 5] [--table ../shared/spec/tables/factorial_table_5_1.csv]
+//                       [--max-dem-steps 5] [--table ../shared/spec/tables/factorial_table_5_1.csv] [--walls-follow]
 //
 // Not a test: the eight runs take tens of minutes (docs/cfd.md has the measured table).
 #include <sys/wait.h>
@@ -70,6 +70,7 @@ struct Settings {
   fs::path case_file, out, table;
   double duration = 2.5, average_from = 0.5, settle = 0.1;
   int jobs = 1, max_dem_steps = 5;
+  bool walls_held = true;  // false: the factors change the wall contacts too (one parameter set)
 };
 
 struct Corner {
@@ -103,17 +104,19 @@ int bit(int run, int factor) { return (run >> factor) & 1 ? 1 : -1; }
 
 json corner_case(const json& base, const Corner& k, const Settings& s) {
   json j = base;
-  // The factors are particle-particle values; the walls keep Table 3.6's friction 0.1 and e 0.97 (the
-  // thesis lists them apart). The wall stiffness follows B: Table 3.6 gives one spring constant.
+  // The factors are particle-particle values; by default the walls keep Table 3.6's friction 0.1 and e
+  // 0.97 (the thesis lists them apart). The wall stiffness follows B: Table 3.6 gives one spring constant.
   json& contact = j["dem"]["contact"];
   contact["mu"] = kFriction[k.level[0] > 0];
   contact["kn_N_per_m"] = kStiffness[k.level[1] > 0];
   contact["kt_over_kn"] = kKtOverKnLow;
   contact["e_t"] = kTangentialELow;
-  j["dem"]["wall_contact"] = {{"mu", kWallFriction}};
   j["dem"]["restitution"]["kind"] = "constant";
   j["dem"]["restitution"]["e"] = kRestitution[k.level[2] > 0];
-  j["dem"]["restitution"]["wall_e"] = kWallRestitution;
+  if (s.walls_held) {
+    j["dem"]["wall_contact"] = {{"mu", kWallFriction}};
+    j["dem"]["restitution"]["wall_e"] = kWallRestitution;
+  }
   j["dem"]["time"]["duration_s"] = s.settle;  // the bed re-settles at the corner's stiffness
   j["dem"]["threads"] = 1;
   j["coupling"]["duration_s"] = s.duration;
@@ -383,6 +386,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   app.add_option("--table", s.table, "Table 5.1 CSV");
+  app.add_flag("!--walls-follow", s.walls_held,
+               "the factors change the wall contacts too (default: walls held at mu 0.1, e 0.97)");
   CLI11_PARSE(app, argc, argv);
   try {
     if (!(s.average_from >= 0 && s.average_from < s.duration)) throw cor::UsageError("--average-from must lie in [0, --duration)");
