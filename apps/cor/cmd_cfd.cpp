@@ -1,4 +1,4 @@
-// cor cfd: the coupled CFD-DEM runs (docs/cfd.md, docs/cfd_outputs.md). `run` runs a case file: settling,
+// cor cfd: the coupled CFD-DEM runs (docs/cfd.md). `run` runs a case file: settling,
 // then gas and particles together; time series, profiles, snapshots, summary JSON and plots in the output
 // folder. `compare` runs a case once per restitution and tabulates the runs.
 #include <CLI/CLI.hpp>
