@@ -126,17 +126,23 @@ TEST(Detect, WindowSearchMatchesFullSearch) {
 // A whole frame is first searched at a quarter of the resolution. Reference: the drawn disk's centre.
 // A particle of 7 px (about three blocks) is still found and measured as precisely as at full
 // resolution, whether the coarse pass sees it or the full-resolution search behind it does.
-TEST(Detect, SmallParticleInALargeFrameIsFound) {
-  cv::Mat bg = background(480, 360, 330);
-  Detector det(bg, {});
-  for (double r : {3.6, 6.0, 30.0}) {
-    const double cx = 301.3, cy = 117.8;
-    Detection d = det.detect(draw(bg, cx, cy, r, 25, 0, 3, 11));
+namespace {
+// Dark disks of the given radii drawn at (cx, cy) on `bg`, each found by `det` within 0.1 px, unflagged.
+void expect_disks_found(const Detector& det, const cv::Mat& bg, std::initializer_list<double> radii, double cx,
+                        double cy, unsigned seed) {
+  for (double r : radii) {
+    const Detection d = det.detect(draw(bg, cx, cy, r, 25, 0, 3, seed));
     ASSERT_TRUE(d.found) << "radius " << r;
     EXPECT_NEAR(d.x_px, cx, 0.1) << "radius " << r;
     EXPECT_NEAR(d.y_px, cy, 0.1) << "radius " << r;
     EXPECT_EQ(d.flags, 0u) << "radius " << r;
   }
+}
+}  // namespace
+
+TEST(Detect, SmallParticleInALargeFrameIsFound) {
+  cv::Mat bg = background(480, 360, 330);
+  expect_disks_found(Detector(bg, {}), bg, {3.6, 6.0, 30.0}, 301.3, 117.8, 11);
 }
 
 // The quick whole-frame search (no full-resolution fallback), used to check a reference: particles of
@@ -145,14 +151,8 @@ TEST(Detect, QuickSearchFindsParticlesTheBlocksSee) {
   cv::Mat bg = background(480, 360, 330);
   DetectOptions quick;
   quick.full_resolution_fallback = false;
-  Detector det(bg, quick);
-  for (double r : {8.0, 12.0, 30.0}) {
-    const double cx = 201.6, cy = 140.3;
-    Detection d = det.detect(draw(bg, cx, cy, r, 25, 0, 3, 5));
-    ASSERT_TRUE(d.found) << "radius " << r;
-    EXPECT_NEAR(d.x_px, cx, 0.1) << "radius " << r;
-    EXPECT_NEAR(d.y_px, cy, 0.1) << "radius " << r;
-  }
+  const Detector det(bg, quick);
+  expect_disks_found(det, bg, {8.0, 12.0, 30.0}, 201.6, 140.3, 5);
   const Detection blank = det.detect(draw(bg, 0, 0, 0, 25, 0, 3, 6));
   EXPECT_FALSE(blank.found);
   EXPECT_EQ(blank.flags, kNoParticle);
