@@ -171,27 +171,24 @@ void read_particle_group(Fields f, const std::filesystem::path& base, Simulation
   }
 }
 
-// `defaults`: the values of keys left out (a wall contact inherits the particles' parameters).
-ContactParameters read_contact_parameters(Fields& f, const ContactParameters* defaults) {
-  ContactParameters c;
-  auto number = [&](const char* key, double fallback) { return defaults ? f.number(key, fallback) : f.number(key); };
-  c.kn_N_per_m = number("kn_N_per_m", defaults ? defaults->kn_N_per_m : 0);
-  if (f.has("kt_N_per_m"))
-    c.kt_N_per_m = f.number("kt_N_per_m");
-  else if (f.has("kt_over_kn") || !defaults)
-    c.kt_N_per_m = f.number("kt_over_kn", 2.0 / 7.0) * c.kn_N_per_m;
-  else
-    c.kt_N_per_m = defaults->kt_N_per_m / defaults->kn_N_per_m * c.kn_N_per_m;
+// `inherited`: the values of keys left out (a wall contact inherits the particles' parameters, k_t as
+// its ratio to k_n). Without them k_n and mu are required and k_t is 2/7 k_n.
+ContactParameters read_contact_parameters(Fields& f, const std::optional<ContactParameters>& inherited) {
+  ContactParameters c = inherited.value_or(ContactParameters{});
+  auto number = [&](const char* key, double value) { return inherited ? f.number(key, value) : f.number(key); };
+  const double kt_over_kn = inherited ? c.kt_N_per_m / c.kn_N_per_m : 2.0 / 7.0;
+  c.kn_N_per_m = number("kn_N_per_m", c.kn_N_per_m);
+  c.kt_N_per_m = f.has("kt_N_per_m") ? f.number("kt_N_per_m") : f.number("kt_over_kn", kt_over_kn) * c.kn_N_per_m;
   if (f.has("kt_N_per_m")) f.number("kt_over_kn", 0.0);  // both given: kt_N_per_m wins; mark as read
-  c.mu = number("mu", defaults ? defaults->mu : 0);
-  c.e_t = f.has("e_t") || !defaults ? f.optional_number("e_t") : defaults->e_t;
-  c.eta_t_over_eta_n = f.number("eta_t_over_eta_n", defaults ? defaults->eta_t_over_eta_n : 0.5);
+  c.mu = number("mu", c.mu);
+  if (f.has("e_t") || !inherited) c.e_t = f.optional_number("e_t");
+  c.eta_t_over_eta_n = f.number("eta_t_over_eta_n", c.eta_t_over_eta_n);
   c.validate();
   return c;
 }
 
 void read_contact(Fields f, SimulationSetup& s) {
-  s.contact = read_contact_parameters(f, nullptr);
+  s.contact = read_contact_parameters(f, std::nullopt);
   s.damping_at_half_step = f.boolean("damping_at_half_step", false);
 }
 
@@ -253,7 +250,7 @@ Case case_from_json(const json& j, const std::filesystem::path& base, const std:
     read_contact(Fields(f.raw("contact"), "contact"), c.setup);
     if (f.has("wall_contact")) {
       Fields w(f.raw("wall_contact"), "wall_contact");
-      c.setup.wall_contact = read_contact_parameters(w, &c.setup.contact);
+      c.setup.wall_contact = read_contact_parameters(w, c.setup.contact);
     }
     c.restitution = read_restitution(Fields(f.raw("restitution"), "restitution"), base);
     read_time(Fields(f.raw("time"), "time"), c);

@@ -55,7 +55,8 @@ struct Kind {
 const std::vector<Kind>& registry() {
   static const std::vector<Kind> kinds{
       {"constant", [](const RestitutionSpec& s, const std::vector<std::string>&) {
-         return std::shared_ptr<const RestitutionModel>(std::make_shared<ConstantRestitution>(s.constant_e, s.wall_constant_e.value_or(s.constant_e)));
+         return std::shared_ptr<const RestitutionModel>(
+             std::make_shared<ConstantRestitution>(s.constant_e, s.wall_constant_e.value_or(s.constant_e)));
        }},
       {"table", [](const RestitutionSpec& s, const std::vector<std::string>& names) {
          return std::shared_ptr<const RestitutionModel>(

@@ -509,6 +509,7 @@ void Simulation::wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Ve
   // spares them any access to the wall contact histories. Only walls listed at the last rebuild (within
   // radius + skin then) can be touched now.
   std::uint32_t& touching = wall_touching_[i];
+  const ContactParameters& params = wall_contact_parameters();
   const size_t walls = walls_.size();
   const Vec3 position = x_[i];
   const double radius = radius_[i];
@@ -544,10 +545,10 @@ void Simulation::wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Ve
     if (first_step) {
       ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], walls_[w].material, temperature_[i],
                         temperature_[i], radius, mass_[i], true};
-      start_contact(h, impact, wall_contact_parameters(), thread_index());
+      start_contact(h, impact, params, thread_index());
     }
     Vec3 ft;
-    force += lsd_force<kPredicted>(k, wall_contact_parameters(), dt_, h, first_step, ft);
+    force += lsd_force<kPredicted>(k, params, dt_, h, first_step, ft);
     torque -= cross(normal, ft) * k.lever_i;
   }
 }

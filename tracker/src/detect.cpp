@@ -103,10 +103,10 @@ Blob describe_blob(const cv::Mat& labels, int label, const cv::Rect& box, bool f
   return blob;
 }
 
-// Per-pixel weights of a blob over `outer` (the blob's box and a margin): its share of the particle's
-// contrast, clamped to [0, 1], zero beyond a 5x5 dilation of the blob, one in its filled holes and its
-// 3x3-eroded interior; the thesis mode weighs the filled blob's pixels 1.
-cv::Mat blob_weights(const cv::Mat& filled, const cv::Mat& holes, const cv::Mat& diff, bool thesis) {
+// Per-pixel weights of a blob (of `area` filled pixels) over `outer` (its box and a margin): its share of
+// the particle's contrast, clamped to [0, 1], zero beyond a 5x5 dilation of the blob, one in its filled
+// holes and its 3x3-eroded interior; the thesis mode weighs the filled blob's pixels 1.
+cv::Mat blob_weights(const cv::Mat& filled, const cv::Mat& holes, double area, const cv::Mat& diff, bool thesis) {
   cv::Mat weights(filled.size(), CV_64F);
   if (thesis) {
     for (int y = 0; y < filled.rows; ++y)
@@ -116,7 +116,7 @@ cv::Mat blob_weights(const cv::Mat& filled, const cv::Mat& holes, const cv::Mat&
   const cv::Mat eroded = erode_square3(filled), dilated = dilate_ellipse5(filled);
   // The particle's contrast: the median over (at most ~250 of) its interior pixels.
   std::vector<float> interior;
-  const int every = std::max(1, cv::countNonZero(filled) / 250);
+  const int every = std::max(1, static_cast<int>(area / 250));
   int seen = 0;
   for (int y = 0; y < filled.rows; ++y)
     for (int x = 0; x < filled.cols; ++x)
@@ -150,7 +150,7 @@ void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool 
   cv::Rect inner(blob.box.x - outer.x, blob.box.y - outer.y, blob.box.width, blob.box.height);
   blob.filled.copyTo(filled(inner));
   blob.holes.copyTo(holes(inner));
-  const cv::Mat weights = blob_weights(filled, holes, diff(outer), thesis);
+  const cv::Mat weights = blob_weights(filled, holes, blob.area, diff(outer), thesis);
   double sw = 0, sx = 0, sy = 0;
   for (int y = 0; y < weights.rows; ++y) {
     const double* w = weights.ptr<double>(y);

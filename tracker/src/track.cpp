@@ -133,8 +133,7 @@ cv::Mat per_pixel_median(std::vector<cv::Mat> stack) {
 // two bands at a time in parallel. A source that reads part of a frame is read band by band, so that
 // the stack in memory is a band of each frame (under 1 MB), not the frames (25 MB for 25 frames of
 // 1152x864: first-touching that much memory costs more than the sorting); others are read whole.
-// `median` keeps its memory when it already has the frames' size and type.
-void median_background(const FrameSource& source, int count, cv::Mat& median) {
+cv::Mat median_background(const FrameSource& source, int count) {
   const size_t n = std::min<size_t>(std::max(3, count), source.size());
   std::vector<size_t> indices;
   for (size_t k = 0; k < n; ++k) indices.push_back(n > 1 ? k * (source.size() - 1) / (n - 1) : 0);
@@ -163,7 +162,7 @@ void median_background(const FrameSource& source, int count, cv::Mat& median) {
     }
   }
   if (first.empty()) throw Error(source.description() + ": no readable frame for the median background");
-  median.create(first.size(), first.type());
+  cv::Mat median(first.size(), first.type());
   const int rows = median.rows, band_rows = by_band ? 32 : (rows + 1) / 2;
   const int bands = (rows + band_rows - 1) / band_rows;
   std::atomic<bool> band_unreadable{false};
@@ -188,6 +187,7 @@ void median_background(const FrameSource& source, int count, cv::Mat& median) {
     }
   });
   if (band_unreadable) throw Error(source.description() + ": no readable frame for part of the median background");
+  return median;
 }
 
 // Each row replaced by its median (in place; 8-bit rows by their histograms): a reference for a back-lit
@@ -240,16 +240,15 @@ cv::Mat automatic_background(const FrameSource& source, const TrackOptions& opti
   const double full_scale = source.full_scale();
   cv::Mat first = source.read(0);
   if (source.size() < 5) return first;
-  cv::Mat median;
-  median_background(source, options.median_frames, median);
+  const cv::Mat median = median_background(source, options.median_frames);
   if (median.size() != first.size() || median.type() != first.type()) return first;
   const std::optional<Detection> in_first = find_particle(median, first, options.detect, full_scale);
   if (!in_first) return first;
   // A particle that moves less than its size stays in the median: it is looked for there against the
   // median's own row medians (built in the first frame's memory), by the quick search unless what the
   // first frame showed of it is small.
-  cv::Mat& check_reference = first;
-  median.copyTo(check_reference);
+  cv::Mat check_reference = std::move(first);
+  median.copyTo(check_reference);  // same size and type: no new memory
   replace_rows_by_medians(check_reference);
   const bool quick = in_first->diameter_px >= 16;  // four 4x4 blocks across: the block search sees it
   if (!find_particle(check_reference, median, options.detect, full_scale, quick)) {
@@ -268,11 +267,8 @@ cv::Mat build_background(const FrameSource& source, const TrackOptions& options,
       return automatic_background(source, options, warnings);
     case BackgroundKind::first_frame:
       return source.read(0);
-    case BackgroundKind::median: {
-      cv::Mat median;
-      median_background(source, options.median_frames, median);
-      return median;
-    }
+    case BackgroundKind::median:
+      return median_background(source, options.median_frames);
     case BackgroundKind::row_median:
       return row_median_reference(source.read(0));
     case BackgroundKind::file: {
