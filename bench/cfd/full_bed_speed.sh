@@ -7,8 +7,10 @@
 # With TOLERANCE the pressure solve's relative tolerance (gas.pressure_tolerance, default the case's 1e-10)
 # changes; the largest cell mass imbalance over the inflow (continuity_residual) is printed to judge it.
 # With DEM_THREADS the DEM's thread count (dem.threads, default the case's 0: all cores) changes.
+# With CONVECTION (explicit or implicit: the gas predictor, default the case's) and MAX_COURANT the gas step's
+# scheme and its Courant limit change.
 #   bench/cfd/full_bed_speed.sh [COR_BINARY] [SLICE_S (default 0.002)] [WORK_DIR (default out/bench/cfd_full)]
-#                               [TOLERANCE] [DEM_THREADS]
+#                               [TOLERANCE] [DEM_THREADS] [CONVECTION] [MAX_COURANT]
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 cor=${1:-$here/build/apps/cor/cor}
@@ -16,6 +18,8 @@ slice=${2:-0.002}
 work=${3:-$here/out/bench/cfd_full}
 tolerance=${4:-}
 dem_threads=${5:-}
+convection=${6:-}
+max_courant=${7:-}
 mkdir -p "$work"
 work=$(cd "$work" && pwd)  # absolute: the slice case names the settled bed by path
 
@@ -36,7 +40,7 @@ EOF
 fi
 
 python3 - "$here/bench/cfd/spouted_full.json" "$work/slice_case.json" "$work/settled/settled.csv" "$slice" "$tolerance" \
-  "$dem_threads" <<'EOF'
+  "$dem_threads" "$convection" "$max_courant" <<'EOF'
 import json, sys
 
 j = json.load(open(sys.argv[1]))
@@ -53,15 +57,20 @@ if sys.argv[5]:
     j["gas"]["pressure_tolerance"] = float(sys.argv[5])
 if sys.argv[6]:
     j["dem"]["threads"] = int(sys.argv[6])
+if sys.argv[7]:
+    j["gas"]["convection"] = sys.argv[7]
+if sys.argv[8]:
+    j["gas"]["max_courant"] = float(sys.argv[8])
 json.dump(j, open(sys.argv[2], "w"), indent=2)
 EOF
-slice_dir="$work/slice${tolerance:+_tol$tolerance}${dem_threads:+_threads$dem_threads}"
+slice_dir="$work/slice${tolerance:+_tol$tolerance}${dem_threads:+_threads$dem_threads}${convection:+_$convection}${max_courant:+_cfl$max_courant}"
 "$cor" dem run "$work/slice_case.json" --out "$slice_dir" --quiet
 python3 - "$slice_dir/summary.json" "$slice_dir/series.csv" "$work/slice_case.json" <<'EOF'
 import csv, json, sys
 s = json.load(open(sys.argv[1]))
 rows = list(csv.DictReader(line for line in open(sys.argv[2]) if not line.startswith("#")))
 iters = [int(r["pressure_iterations"]) for r in rows[1:]]
+sweeps = [int(r["momentum_sweeps"]) for r in rows[1:]]
 ratio = [int(r["dem_steps_per_gas_step"]) for r in rows[1:]]
 imbalance = max(float(r["continuity_residual"]) for r in rows[1:])
 per_s = s["wall_s_per_simulated_s"]
@@ -70,6 +79,8 @@ print(f"full spouted bed B1: {s['particles']} particles, {s['cells'][0]} x {s['c
 print(f"  DEM steps per gas step {min(ratio)}-{max(ratio)}, pressure iterations per step mean "
       f"{sum(iters) / max(len(iters), 1):.0f}, {s['wall_time_coupled_s'] / max(s['gas_steps'], 1):.3f} s wall per gas step")
 print(f"  pressure tolerance {s['pressure_tolerance']:g}: worst cell mass imbalance {imbalance:.2e} of the inflow")
+print(f"  gas predictor {s['convection']}, max Courant {s['max_courant']:g}, momentum sweeps per step mean "
+      f"{sum(sweeps) / max(len(sweeps), 1):.1f}")
 print(f"  DEM threads {json.load(open(sys.argv[3]))['dem']['threads']} (0: all cores)")
 print(f"  wall time per simulated second: {per_s:.0f} s = {per_s / 60:.1f} min (target <= 20 min)")
 EOF

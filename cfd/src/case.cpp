@@ -51,7 +51,8 @@ void override_restitution(json& dem, const std::string& spec) {
 
 void read_gas(const json& j, CfdCase& c) {
   refuse_unknown(j, "gas", {"temperature_K", "viscosity_Pa_s", "pressure_Pa", "drag", "background_velocity_m_s",
-                            "spout", "side_walls", "pressure_tolerance"});
+                            "spout", "side_walls", "pressure_tolerance", "convection", "max_courant",
+                            "momentum_tolerance"});
   c.gas.temperature_K = positive(j, "gas", "temperature_K", c.gas.temperature_K);
   c.gas.viscosity_Pa_s = positive(j, "gas", "viscosity_Pa_s", c.gas.viscosity_Pa_s);
   c.gas.pressure_Pa = positive(j, "gas", "pressure_Pa", c.gas.pressure_Pa);
@@ -59,6 +60,13 @@ void read_gas(const json& j, CfdCase& c) {
   c.solver.pressure_tolerance = positive(j, "gas", "pressure_tolerance", c.solver.pressure_tolerance);
   if (!(c.solver.pressure_tolerance < 1e-3))
     throw Error("gas.pressure_tolerance must be < 1e-3 (a relative residual), got " + format_double(c.solver.pressure_tolerance));
+  const std::string convection = j.value("convection", std::string("explicit"));
+  if (convection != "explicit" && convection != "implicit")
+    throw Error("gas.convection must be \"explicit\" or \"implicit\", got \"" + convection + "\"");
+  c.solver.convection = convection == "implicit" ? Convection::implicit_upwind : Convection::explicit_upwind;
+  c.solver.max_courant = positive(j, "gas", "max_courant", c.solver.max_courant);
+  c.solver.momentum_tolerance = positive(j, "gas", "momentum_tolerance", c.solver.momentum_tolerance);
+  c.solver.validate();  // the Courant ceiling depends on the predictor
   c.boundaries.background_velocity_m_s = number(j, "gas", "background_velocity_m_s", 0.0);
   const std::string walls = j.value("side_walls", std::string("no_slip"));
   if (walls != "no_slip" && walls != "free_slip") throw Error("gas.side_walls must be \"no_slip\" or \"free_slip\"");

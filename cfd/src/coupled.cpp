@@ -55,6 +55,7 @@ StepReport CoupledSimulation::step() {
   gas_.set_void_fraction(coupling_.void_fraction());
   const StepReport report = gas_.step(n * dem_.dt(), &exchange_);
   last_iterations_ = report.pressure_iterations;
+  last_sweeps_ = report.momentum_sweeps;
   return report;
 }
 
@@ -115,6 +116,7 @@ BedSample CoupledSimulation::sample() const {
   s.time_s = gas_.time();
   s.particles = static_cast<long>(dem_.size());
   s.pressure_iterations = last_iterations_;
+  s.momentum_sweeps = last_sweeps_;
   s.pressure_drop_Pa = bed_pressure_drop();
   if (dem_.size() == 0) return s;
   const double floor = gas_.grid().lo(2);

@@ -60,7 +60,7 @@ class Recorder {
       : cpl_(cpl), c_(c), h0_(cpl.sample().bed_height_m), weight_(cpl.bed_weight_per_area_Pa()),
         series_({"time_s", "particles", "bed_height_m", "top_height_m", "expansion_ratio", "pressure_drop_Pa",
                  "dp_over_weight", "ke_translational_J", "ke_rotational_J", "mean_vz_mps", "dem_steps_per_gas_step",
-                 "pressure_iterations", "continuity_residual", "lost_particles"}),
+                 "pressure_iterations", "momentum_sweeps", "continuity_residual", "lost_particles"}),
         profile_(c.profiles, c.grid.lo.x, c.grid.hi.x, 0.5 * (c.grid.lo.y + c.grid.hi.y), c.grid.lo.z),
         gas_profile_(c.profiles, cpl.gas().grid()) {}
 
@@ -78,7 +78,8 @@ class Recorder {
                      format_double(s.pressure_drop_Pa), format_double(s.pressure_drop_Pa / weight_),
                      format_double(s.ke_translational_J), format_double(s.ke_rotational_J),
                      format_double(s.mean_vz_mps), std::to_string(cpl_.dem_steps_for_next_gas_step()),
-                     std::to_string(s.pressure_iterations), format_double(continuity), std::to_string(lost)});
+                     std::to_string(s.pressure_iterations), std::to_string(s.momentum_sweeps), format_double(continuity),
+                     std::to_string(lost)});
   }
 
   void save(const std::filesystem::path& dir) const {
@@ -238,6 +239,8 @@ json describe(const CfdCase& c, const dem::Simulation& sim, const GasSolver& gas
           {"restitution", sim.restitution().description()},
           {"drag", c.drag},
           {"pressure_tolerance", c.solver.pressure_tolerance},
+          {"convection", c.solver.convection == Convection::implicit_upwind ? "implicit" : "explicit"},
+          {"max_courant", c.solver.max_courant},
           {"particles", sim.size()},
           {"cells", {c.grid.cells[0], c.grid.cells[1], c.grid.cells[2]}},
           {"dem_dt_s", sim.dt()},

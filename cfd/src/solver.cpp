@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <utility>
 
 #include "cor/common/error.hpp"
 
@@ -13,11 +14,21 @@ void SolverSettings::validate() const {
   if (!(pressure_tolerance > 0 && pressure_tolerance < 1))
     throw Error("solver: pressure_tolerance must lie in (0, 1), got " + std::to_string(pressure_tolerance));
   if (pressure_max_iterations < 1) throw Error("solver: pressure_max_iterations must be >= 1");
-  if (!(max_courant > 0 && max_courant <= 1))
-    throw Error("solver: max_courant must lie in (0, 1], got " + std::to_string(max_courant));
+  const bool implicit = convection == Convection::implicit_upwind;
+  const double courant_ceiling = implicit ? kMaxImplicitCourant : 1.0;
+  if (!(max_courant > 0 && max_courant <= courant_ceiling))
+    throw Error("solver: max_courant must lie in (0, " + std::to_string(courant_ceiling) + "] with the " +
+                (implicit ? "implicit" : "explicit") + " predictor, got " + std::to_string(max_courant));
+  if (!(momentum_tolerance > 0 && momentum_tolerance < 1))
+    throw Error("solver: momentum_tolerance must lie in (0, 1), got " + std::to_string(momentum_tolerance));
+  if (momentum_max_sweeps < 1) throw Error("solver: momentum_max_sweeps must be >= 1");
   if (!(min_void_fraction > 0 && min_void_fraction < 1))
     throw Error("solver: min_void_fraction must lie in (0, 1), got " + std::to_string(min_void_fraction));
 }
+
+GasSolver::MomentumEquations::MomentumEquations(const Grid& grid)
+    : neighbour{FaceField(grid), FaceField(grid), FaceField(grid), FaceField(grid), FaceField(grid), FaceField(grid)},
+      centre(grid), rhs(grid) {}
 
 MomentumExchange::MomentumExchange(const Grid& grid) {
   beta.assign(grid.cell_count(), 0);
@@ -103,6 +114,13 @@ std::array<std::array<size_t, 3>, 3> face_strides(const Grid& grid) {
 
 Index3 cell_counts(const Grid& grid) { return {grid.n(0), grid.n(1), grid.n(2)}; }
 
+// beta and beta v_s at a face: the mean of its two cells (none without an exchange).
+std::pair<double, double> face_exchange(const MomentumExchange* exchange, int axis, FaceCells c) {
+  if (!exchange) return {0.0, 0.0};
+  return {0.5 * (exchange->beta[c.below] + exchange->beta[c.above]),
+          0.5 * (exchange->beta_velocity[axis][c.below] + exchange->beta_velocity[axis][c.above])};
+}
+
 }  // namespace
 
 GasSolver::GasSolver(const Grid& grid, const GasProperties& gas, const Boundaries& boundaries,
@@ -119,6 +137,7 @@ GasSolver::GasSolver(const Grid& grid, const GasProperties& gas, const Boundarie
   p_.assign(grid_.cell_count(), boundaries_.outlet_pressure_Pa);
   rhs_.assign(grid_.cell_count(), 0.0);
   p_next_ = p_;
+  if (settings_.convection == Convection::implicit_upwind) momentum_.emplace(grid_);
   apply_inflow();
 }
 
@@ -169,10 +188,14 @@ double GasSolver::neighbour_value(int axis, const Index3& f, size_t id, int alon
     const size_t stride = face_stride_[axis][along];
     return u[dir > 0 ? id + stride : id - stride];
   }
-  const double self = u[id];
-  if (along == 2) return dir > 0 ? self : -self;
+  return ghost_sign(axis, along, dir) * u[id];
+}
+
+// The ghost value beyond a boundary is this sign times the face's own value (see neighbour_value).
+double GasSolver::ghost_sign(int, int along, int dir) const {
+  if (along == 2) return dir > 0 ? 1.0 : -1.0;
   const SideWall wall = along == 0 ? boundaries_.x_walls : boundaries_.y_walls;
-  return wall == SideWall::free_slip ? self : -self;
+  return wall == SideWall::free_slip ? 1.0 : -1.0;
 }
 
 // Velocity component `component` (!= axis) at face f of `axis`: mean of the four surrounding faces (two at
@@ -213,23 +236,126 @@ double GasSolver::face_mean(const std::vector<double>& per_cell, int axis, const
 
 // u* = (eps rho u/dt + explicit + beta v_s) / a and d = eps / a, with a = eps rho/dt + beta, on the unknown
 // faces; the fixed faces keep their velocity and d = 0 (no pressure coupling).
-void GasSolver::predict(double dt, const MomentumExchange* exchange) {
+int GasSolver::predict(double dt, const MomentumExchange* exchange) {
   for (int axis = 0; axis < 3; ++axis) {
     std::copy(u_.component[axis].begin(), u_.component[axis].end(), u_star_.component[axis].begin());
     std::fill(d_.component[axis].begin(), d_.component[axis].end(), 0.0);
+  }
+  if (momentum_) return predict_implicit(dt, exchange);
+  for (int axis = 0; axis < 3; ++axis) {
     for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
       const double eps = face_eps_.component[axis][id];
-      double beta = 0, beta_v = 0;
-      if (exchange) {
-        beta = 0.5 * (exchange->beta[c.below] + exchange->beta[c.above]);
-        beta_v = 0.5 * (exchange->beta_velocity[axis][c.below] + exchange->beta_velocity[axis][c.above]);
-      }
+      const auto [beta, beta_v] = face_exchange(exchange, axis, c);
       const double a = eps * density_ / dt + beta;
       const double u = u_.component[axis][id];
       u_star_.component[axis][id] = (eps * density_ * u / dt + explicit_terms(axis, f, id) + beta_v) / a;
       d_.component[axis][id] = eps / a;
     });
   }
+  return 0;
+}
+
+// (p_above - p_below) / distance at an unknown face (to p_out half a cell above the top centres).
+double GasSolver::pressure_difference_over_distance(int axis, const Index3& f, size_t below, size_t above,
+                                                    const std::vector<double>& p) const {
+  const bool outlet = f[axis] == grid_.n(axis);
+  const double p_above = outlet ? boundaries_.outlet_pressure_Pa : p[above];
+  return (p_above - p[below]) / (outlet ? 0.5 * grid_.h(axis) : grid_.h(axis));
+}
+
+// Backward Euler for u* with the advecting velocities of the old field: per unknown face
+//   a_c u* = eps rho u/dt + eps rho g + beta v_s - eps grad p_old + sum_n a_n u*_n,
+//   a_c = eps rho/dt + beta + sum_n a_n (ghosts folded in), a_n = eps (rho max(+-carrier, 0)/h + mu/h^2),
+// an M-matrix (diagonally dominant), so Gauss-Seidel converges for any dt.
+void GasSolver::assemble_momentum(double dt, const MomentumExchange* exchange) {
+  MomentumEquations& m = *momentum_;
+  for (int axis = 0; axis < 3; ++axis)
+    for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
+      const double eps = face_eps_.component[axis][id];
+      const auto [beta, beta_v] = face_exchange(exchange, axis, c);
+      const double u = u_.component[axis][id];
+      double centre = eps * density_ / dt + beta;
+      for (int b = 0; b < 3; ++b) {
+        const double carrier = b == axis ? u : transverse_velocity(axis, f, b);
+        const double convection = eps * density_ / grid_.h(b), viscous = eps * gas_.viscosity_Pa_s / (grid_.h(b) * grid_.h(b));
+        const int last = b == axis ? grid_.n(b) : grid_.n(b) - 1;
+        for (int dir : {-1, 1}) {
+          const double a = convection * std::max(dir < 0 ? carrier : -carrier, 0.0) + viscous;
+          const bool inside = f[b] + dir >= 0 && f[b] + dir <= last;
+          centre += inside ? a : a * (1 - ghost_sign(axis, b, dir));
+          m.neighbour[2 * b + (dir > 0)].component[axis][id] = inside ? a : 0.0;
+        }
+      }
+      m.centre.component[axis][id] = centre;
+      m.rhs.component[axis][id] = eps * density_ * (u / dt + settings_.gravity[axis]) + beta_v -
+                                  eps * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
+      // The correction's diagonal is the time and drag part only (incremental pressure correction): with the
+      // full a_c (SIMPLE's d) a single correction per step overshoots once the neighbours dominate a_c.
+      d_.component[axis][id] = eps / (eps * density_ / dt + beta);
+    });
+}
+
+// One Gauss-Seidel pass over the unknown faces of `axis`, in storage order or reversed; returns the largest
+// change. A zero coefficient marks a ghost neighbour, whose index may lie outside the field.
+double GasSolver::momentum_sweep(int axis, bool forward) {
+  const MomentumEquations& m = *momentum_;
+  std::vector<double>& u = u_star_.component[axis];
+  const std::array<size_t, 3>& stride = face_stride_[axis];
+  const Index3 dims = grid_.face_dims(axis);
+  const int first = 1, end = axis == 2 ? grid_.n(2) + 1 : grid_.n(axis);  // unknown layers along axis
+  Index3 lo{0, 0, 0}, hi = dims;
+  lo[axis] = first;
+  hi[axis] = end;
+  auto order = [forward](int t, int a, int b) { return forward ? a + t : b - 1 - t; };
+  double largest_change = 0;
+  for (int tk = 0; tk < hi[2] - lo[2]; ++tk)
+    for (int tj = 0; tj < hi[1] - lo[1]; ++tj)
+      for (int ti = 0; ti < hi[0] - lo[0]; ++ti) {
+        const Index3 f{order(ti, lo[0], hi[0]), order(tj, lo[1], hi[1]), order(tk, lo[2], hi[2])};
+        const size_t id = f[0] * stride[0] + f[1] * stride[1] + f[2] * stride[2];
+        double sum = m.rhs.component[axis][id];
+        for (int b = 0; b < 3; ++b) {
+          const double below = m.neighbour[2 * b].component[axis][id], above = m.neighbour[2 * b + 1].component[axis][id];
+          if (below != 0) sum += below * u[id - stride[b]];
+          if (above != 0) sum += above * u[id + stride[b]];
+        }
+        const double next = sum / m.centre.component[axis][id];
+        largest_change = std::max(largest_change, std::abs(next - u[id]));
+        u[id] = next;
+      }
+  return largest_change;
+}
+
+// Symmetric Gauss-Seidel per component until the largest change of a sweep is below momentum_tolerance of
+// the largest old speed, then the old pressure gradient is taken out of u* again (u* + d grad p_old), so
+// that the projection solves for the whole new pressure as with the explicit predictor. Returns the most
+// sweeps one component took.
+int GasSolver::predict_implicit(double dt, const MomentumExchange* exchange) {
+  assemble_momentum(dt, exchange);
+  double scale = 0;
+  for (const auto& component : u_.component)
+    for (double v : component) scale = std::max(scale, std::abs(v));
+  const double tolerance = settings_.momentum_tolerance * std::max(scale, std::numeric_limits<double>::min());
+  int most_sweeps = 0;
+  for (int axis = 0; axis < 3; ++axis) {
+    int sweeps = 0;
+    double change = 0;
+    do {
+      change = std::max(momentum_sweep(axis, true), momentum_sweep(axis, false));
+      ++sweeps;
+    } while (change > tolerance && sweeps < settings_.momentum_max_sweeps);
+    if (change > tolerance || !std::isfinite(change))
+      throw Error("momentum predictor did not converge at step " + std::to_string(steps_ + 1) + " (t = " +
+                  std::to_string(time_) + " s): axis " + std::to_string(axis) + " still changed by " +
+                  std::to_string(change) + " m/s after " + std::to_string(sweeps) + " sweeps (tolerance " +
+                  std::to_string(tolerance) + " m/s)");
+    most_sweeps = std::max(most_sweeps, sweeps);
+  }
+  for (int axis = 0; axis < 3; ++axis)
+    for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
+      u_star_.component[axis][id] += d_.component[axis][id] * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
+    });
+  return most_sweeps;
 }
 
 // The pressure equation's face coefficients A eps d / distance (distance h between centres, h/2 from the top
@@ -282,11 +408,7 @@ void GasSolver::solve_pressure(StepReport& report) {
 void GasSolver::correct_velocity() {
   for (int axis = 0; axis < 3; ++axis)
     for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
-      const double p_below = p_next_[c.below];
-      const bool outlet = f[axis] == grid_.n(axis);
-      const double p_above = outlet ? boundaries_.outlet_pressure_Pa : p_next_[c.above];
-      const double distance = outlet ? 0.5 * grid_.h(axis) : grid_.h(axis);
-      u_star_.component[axis][id] -= d_.component[axis][id] * (p_above - p_below) / distance;
+      u_star_.component[axis][id] -= d_.component[axis][id] * pressure_difference_over_distance(axis, f, c.below, c.above, p_next_);
     });
 }
 
@@ -305,6 +427,7 @@ double GasSolver::max_stable_dt() const {
   const double convective = c1 > 0 ? settings_.max_courant / c1 : std::numeric_limits<double>::infinity();
   double inverse_h2 = 0;
   for (int a = 0; a < 3; ++a) inverse_h2 += 1 / (grid_.h(a) * grid_.h(a));
+  if (momentum_) return convective;
   // Explicit diffusion is stable for nu dt sum(2/h^2) <= 1.
   const double viscous = density_ / (2 * gas_.viscosity_Pa_s * inverse_h2);
   return std::min(convective, viscous);
@@ -344,9 +467,9 @@ StepReport GasSolver::step(double dt, const MomentumExchange* exchange) {
     throw Error("gas step " + std::to_string(report.step) + ": dt = " + std::to_string(dt) +
                 " s exceeds the stable limit " + std::to_string(limit) + " s (Courant " +
                 std::to_string(report.courant) + ", limit " + std::to_string(settings_.max_courant) +
-                ", or the explicit viscous limit)");
+                (momentum_ ? ")" : ", or the explicit viscous limit)"));
   update_face_void_fraction();
-  predict(dt, exchange);
+  report.momentum_sweeps = predict(dt, exchange);
   assemble_pressure_equation(dt);
   solve_pressure(report);
   correct_velocity();

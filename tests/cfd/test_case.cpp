@@ -67,6 +67,30 @@ TEST(CfdCase, RestitutionOverrideAndErrors) {
   EXPECT_DOUBLE_EQ(from(j).solver.pressure_tolerance, 1e-7);
 }
 
+// The predictor and its Courant limit: the explicit one is unstable above 1, the implicit one is not.
+TEST(CfdCase, ConvectionSchemeAndCourantLimit) {
+  auto message = [](const json& j) {
+    try {
+      from(j);
+    } catch (const cor::Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(from(sample_json()).solver.convection, Convection::explicit_upwind);
+  json j = sample_json();
+  j["gas"]["max_courant"] = 3;
+  EXPECT_NE(message(j).find("max_courant must lie in (0, 1"), std::string::npos) << message(j);
+  j["gas"]["convection"] = "implicit";
+  const CfdCase c = from(j);
+  EXPECT_EQ(c.solver.convection, Convection::implicit_upwind);
+  EXPECT_DOUBLE_EQ(c.solver.max_courant, 3);
+  j["gas"]["max_courant"] = 50;
+  EXPECT_NE(message(j).find("implicit predictor"), std::string::npos) << message(j);
+  j["gas"]["convection"] = "semi";
+  EXPECT_NE(message(j).find("gas.convection must be"), std::string::npos) << message(j);
+}
+
 TEST(CfdCase, ShortRunWritesTheContractOutputs) {
   json j = sample_json();
 #ifdef COR_TEST_SANITIZED

@@ -115,14 +115,14 @@ struct BedRun {
 
 // Superficial velocity U through the whole floor for `duration` s; averages over the last third.
 BedRun run_bed(const BedShape& shape, const std::vector<dem::Vec3>& settled, const DragModel& drag, double u,
-               double duration) {
+               double duration, const SolverSettings& solver = {}, int dem_steps_per_gas_step = 10) {
   dem::Simulation sim(bed_setup(shape, settled));
   Boundaries b;
   b.background_velocity_m_s = u;
   b.x_walls = b.y_walls = SideWall::free_slip;  // 4-8 cells across: no-slip walls would channel the gas
-  GasSolver gas(Grid(bed_grid(shape)), GasProperties{}, b);
+  GasSolver gas(Grid(bed_grid(shape)), GasProperties{}, b, solver);
   CoupledSettings cs;
-  cs.dem_steps_per_gas_step = 10;
+  cs.dem_steps_per_gas_step = dem_steps_per_gas_step;
   CoupledSimulation cpl(sim, gas, drag, cs);
   BedRun r;
   const double h0 = cpl.sample().bed_height_m, weight = cpl.bed_weight_per_area_Pa();
@@ -234,6 +234,35 @@ TEST(Coupled, SmallBedFluidizesAtWenYuMinimumFluidizationVelocity) {
   EXPECT_LT(f.mid.expansion, 1.01);
   EXPECT_NEAR(f.high.dp_over_weight, 1.0, 0.1);
   EXPECT_GT(f.high.expansion, 1.02);
+}
+
+// The implicit predictor (what the full spouted bed runs with) on the same bed: the packed branch is a
+// steady state, which both predictors discretise identically, so its pressure drop is the explicit run's
+// (to the time averaging of a bed that still creeps: 0.5%); above U_mf the gas carries the bed's weight. At
+// 30 DEM steps per gas step the gas Courant number stays below ~3.
+TEST(Coupled, ImplicitPredictorAtThirtyDemStepsPerGasStepCarriesTheSameBed) {
+  const std::vector<dem::Vec3> settled = settled_bed(kBed);
+  const WenYuDrag drag;
+  const GasProperties air;
+  double eps = 0;
+  {
+    dem::Simulation sim(bed_setup(kBed, settled));
+    GasSolver gas(Grid(bed_grid(kBed)), air, Boundaries{});
+    eps = 1 - CoupledSimulation(sim, gas, drag).bed_solid_fraction();
+  }
+  const double umf = drag_law_umf(drag, eps, kDiameter, kDensity, air.density_kg_m3(), air.viscosity_Pa_s);
+  SolverSettings implicit;
+  implicit.convection = Convection::implicit_upwind;
+  implicit.max_courant = 5;
+  const BedRun explicit_packed = run_bed(kBed, settled, drag, 0.8 * umf, 0.12);
+  const BedRun implicit_packed = run_bed(kBed, settled, drag, 0.8 * umf, 0.12, implicit, 30);
+  const BedRun implicit_fluidized = run_bed(kBed, settled, drag, 1.5 * umf, 0.3, implicit, 30);
+  std::printf("dp/W at 0.8 U_mf: explicit %.4f, implicit %.4f; implicit at 1.5 U_mf: dp/W %.3f, expansion %.3f\n",
+              explicit_packed.dp_over_weight, implicit_packed.dp_over_weight, implicit_fluidized.dp_over_weight,
+              implicit_fluidized.expansion);
+  EXPECT_NEAR(implicit_packed.dp_over_weight / explicit_packed.dp_over_weight, 1.0, 0.005);
+  EXPECT_NEAR(implicit_fluidized.dp_over_weight, 1.0, 0.1);
+  EXPECT_GT(implicit_fluidized.expansion, 1.02);
 }
 
 // The criterion against the Wen-Yu *correlation* (within 15%) needs a bed that packs like the beds

@@ -1,10 +1,13 @@
 // The gas solver alone: ideal-gas density, developed plane Poiseuille flow (viscous terms and the
-// pressure gradient), mass conservation with a spout and a varying void fraction, and bad input.
+// pressure gradient), mass conservation with a spout and a varying void fraction, and bad input; each
+// with the explicit and the implicit predictor, and the implicit predictor's steady state and transient
+// against the explicit one's.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
 #include <numbers>
+#include <string>
 
 #include "cor/cfd/solver.hpp"
 #include "cor/common/error.hpp"
@@ -25,23 +28,52 @@ TEST(Gas, IdealGasDensityOfAirAtRoomTemperature) {
 // w(x) = 6 U x (h - x) / h^2 with dp/dz = -12 mu U / h^2. Re = U h / nu = 0.5, so the entrance length is
 // ~0.6 h; we look at 3 h downstream. The MAC ghost-cell wall is second order: (dx/h)^2 = 0.4% at 16
 // cells, so 1% on the profile and on the gradient.
-TEST(Gas, DevelopedChannelFlowIsPoiseuille) {
-  const double h = 0.01, length = 4 * h;
-  GasProperties gas;
-  gas.viscosity_Pa_s = 1e-3;
-  const double rho = gas.density_kg_m3(), nu = gas.viscosity_Pa_s / rho;
-  const double mean = 0.5 * nu / h;
-  const Grid grid({{16, 1, 32}, {0, 0, 0}, {h, h / 16, length}});
-  Boundaries bc;
-  bc.background_velocity_m_s = mean;
-  bc.y_walls = SideWall::free_slip;
-  SolverSettings settings;
-  settings.gravity = {0, 0, 0};
-  GasSolver solver(grid, gas, bc, settings);
-  const double dt = 0.9 * solver.max_stable_dt();
-  const int steps = static_cast<int>(1.5 * h * h / nu / dt);  // 1.5 viscous times: converged to < 1e-4
-  for (int s = 0; s < steps; ++s) solver.step(dt);
+std::string predictor_name(const testing::TestParamInfo<Convection>& info) {
+  return info.param == Convection::implicit_upwind ? "Implicit" : "Explicit";
+}
 
+struct Channel {
+  double h = 0.01, length = 0.04, mean = 0;
+  GasProperties gas;
+  Grid grid;
+  SolverSettings settings;
+  Boundaries bc;
+  // Plates in x, free slip in y; the inflow's Reynolds number U h / nu.
+  Channel(double reynolds, Convection convection, double max_courant)
+      : grid(GridSpec{Index3{16, 1, 32}, Vec3{0, 0, 0}, Vec3{h, h / 16, length}}) {
+    gas.viscosity_Pa_s = 1e-3;
+    mean = reynolds * gas.viscosity_Pa_s / gas.density_kg_m3() / h;
+    bc.background_velocity_m_s = mean;
+    bc.y_walls = SideWall::free_slip;
+    settings.gravity = {0, 0, 0};
+    settings.convection = convection;
+    settings.max_courant = max_courant;
+    settings.momentum_tolerance = 1e-10;
+  }
+  double viscous_time() const { return h * h * gas.density_kg_m3() / gas.viscosity_Pa_s; }
+};
+
+// With a fixed step dt, or 0.9 of the solver's limit at each step.
+GasSolver run_channel(const Channel& c, double duration, double fixed_dt = 0) {
+  GasSolver solver(c.grid, c.gas, c.bc, c.settings);
+  while (solver.time() < duration * (1 - 1e-9)) solver.step(fixed_dt > 0 ? fixed_dt : 0.9 * solver.max_stable_dt());
+  return solver;
+}
+
+// Plug flow enters between two no-slip plates (x), free-slip in y, and develops into the parabola
+// w(x) = 6 U x (h - x) / h^2 with dp/dz = -12 mu U / h^2. Re = U h / nu = 0.5, so the entrance length is
+// ~0.6 h; we look at 3 h downstream. The MAC ghost-cell wall is second order: (dx/h)^2 = 0.4% at 16
+// cells, so 1% on the profile and on the gradient. The implicit predictor runs at 20 times the explicit
+// viscous limit and must reach the same steady state.
+class ChannelFlow : public testing::TestWithParam<Convection> {};
+
+TEST_P(ChannelFlow, DevelopedChannelFlowIsPoiseuille) {
+  const Channel c(0.5, GetParam(), GetParam() == Convection::implicit_upwind ? 20 : 0.5);
+  GasSolver probe(c.grid, c.gas, c.bc);  // the explicit limit, for the implicit run's fixed step
+  const double dt = GetParam() == Convection::implicit_upwind ? 20 * probe.max_stable_dt() : 0.0;
+  const GasSolver solver = run_channel(c, 1.5 * c.viscous_time(), dt);  // converged to < 1e-4
+  const Grid& grid = c.grid;
+  const double h = c.h, mean = c.mean;
   const int k = 3 * 32 / 4;  // 3 h downstream
   double worst = 0;
   for (int i = 0; i < 16; ++i) {
@@ -53,8 +85,9 @@ TEST(Gas, DevelopedChannelFlowIsPoiseuille) {
   EXPECT_LT(worst, 0.01) << "largest profile error relative to the centreline velocity";
   const double dpdz = (solver.pressure()[grid.cell(8, 0, k)] - solver.pressure()[grid.cell(8, 0, k - 4)]) /
                       (4 * grid.h(2));
-  const double gradient_ratio = dpdz / (-12 * gas.viscosity_Pa_s * mean / (h * h));
-  std::printf("Poiseuille: worst profile error %.2e of centreline, dp/dz ratio - 1 = %.2e\n", worst, gradient_ratio - 1);
+  const double gradient_ratio = dpdz / (-12 * c.gas.viscosity_Pa_s * mean / (h * h));
+  std::printf("Poiseuille: worst profile error %.2e of centreline, dp/dz ratio - 1 = %.2e (%ld steps)\n", worst,
+              gradient_ratio - 1, solver.steps());
   EXPECT_NEAR(gradient_ratio, 1.0, 0.01);
   // Sharper: second differences are exact for the parabola, and the ghost-cell wall (u_0 = -u_1) puts the
   // effective plates at R^2 = (h^2 + dx^2)/4; with the flux fixed this gives, exactly on the grid,
@@ -64,16 +97,67 @@ TEST(Gas, DevelopedChannelFlowIsPoiseuille) {
   EXPECT_NEAR(gradient_ratio * (1 + 2 * dx_over_h * dx_over_h), 1.0, 1e-3);
 }
 
+INSTANTIATE_TEST_SUITE_P(Predictors, ChannelFlow,
+                         testing::Values(Convection::explicit_upwind, Convection::implicit_upwind), predictor_name);
+
+double largest_difference(const GasSolver& a, const GasSolver& b) {
+  double worst = 0;
+  for (int axis = 0; axis < 3; ++axis)
+    for (size_t id = 0; id < a.velocity().component[axis].size(); ++id)
+      worst = std::max(worst, std::abs(a.velocity().component[axis][id] - b.velocity().component[axis][id]));
+  return worst;
+}
+
+// At Re = 50 the entrance region is convection-dominated (entrance length ~0.06 Re h = 3 h: the whole
+// channel). Both predictors discretise the same steady equations (upwind convection with the same
+// carriers, the same viscous stencil, the same momentum diagonal in the projection), so their steady
+// states agree to the convergence of the runs, reached by the implicit one at Courant 10 in a twentieth of
+// the steps. Measured: 5.6e-7 of U after 4 viscous times h^2/nu (the slowest mode is the channel's length,
+// not its width), 2e-10 after 8.
+TEST(ImplicitPredictor, SteadyStateIsTheExplicitOneAtHighReynolds) {
+  const Channel explicit_case(50, Convection::explicit_upwind, 0.5), implicit_case(50, Convection::implicit_upwind, 10);
+  const GasSolver a = run_channel(explicit_case, 8 * explicit_case.viscous_time());
+  const GasSolver b = run_channel(implicit_case, 8 * implicit_case.viscous_time());
+  const double difference = largest_difference(a, b) / explicit_case.mean;
+  std::printf("Re 50 steady state: %ld explicit and %ld implicit steps, largest difference %.2e of U\n", a.steps(),
+              b.steps(), difference);
+  EXPECT_LT(difference, 1e-8);
+  EXPECT_LT(b.steps() * 10, a.steps());
+}
+
+// The transient: backward Euler is first order in time, so at the same fixed dt (below the explicit limit)
+// the two predictors differ by O(dt), and halving dt halves the difference. Start-up of the Re = 50
+// channel after 0.05 viscous times (the boundary layers still growing), against a reference run at dt/16.
+TEST(ImplicitPredictor, TransientConvergesAtFirstOrder) {
+  const Channel c(50, Convection::implicit_upwind, 10);
+  Channel reference_case = c;
+  reference_case.settings.convection = Convection::explicit_upwind;
+  reference_case.settings.max_courant = 1;
+  GasSolver probe(c.grid, c.gas, c.bc, reference_case.settings);
+  const double dt = 0.9 * probe.max_stable_dt(), duration = 64 * dt;
+  const GasSolver reference = run_channel(reference_case, duration, dt / 16);
+  const double coarse = largest_difference(run_channel(c, duration, dt), reference);
+  const double fine = largest_difference(run_channel(c, duration, dt / 2), reference);
+  std::printf("transient: error %.3e at dt, %.3e at dt/2 (ratio %.2f)\n", coarse / c.mean, fine / c.mean, coarse / fine);
+  EXPECT_GT(coarse / fine, 1.7);
+  EXPECT_LT(coarse / fine, 2.4);
+  EXPECT_LT(coarse / c.mean, 0.05);
+}
+
 // A spout slot and a background distributor into a box whose void fraction varies in space and in time
 // (a bump that moves up). Continuity d(eps)/dt + div(eps u) = 0 must hold in every cell to the pressure
 // solver's tolerance: |r| <= 1e-10 |b| bounds each cell's residual by 1e-10 sqrt(cells) times the largest
 // cell flux, i.e. below 1e-8 of the inflow here.
-TEST(Gas, ConservesMassWithASpoutAndAMovingVoidFraction) {
+class MassConservation : public testing::TestWithParam<Convection> {};
+
+TEST_P(MassConservation, ConservesMassWithASpoutAndAMovingVoidFraction) {
   const Grid grid({{10, 4, 20}, {0, 0, 0}, {0.05, 0.02, 0.1}});
   Boundaries bc;
   bc.background_velocity_m_s = 0.5;
   bc.patches.push_back({"spout", 0.02, 0.03, 0.0, 0.02, 5.0});
-  GasSolver solver(grid, GasProperties{}, bc);
+  SolverSettings settings;
+  settings.convection = GetParam();
+  GasSolver solver(grid, GasProperties{}, bc, settings);
   const double dt = 2e-4;
   auto bump = [&](int s) {
     std::vector<double> eps(grid.cell_count());
@@ -100,6 +184,9 @@ TEST(Gas, ConservesMassWithASpoutAndAMovingVoidFraction) {
     EXPECT_NEAR(r.inflow_m3_s - r.outflow_m3_s, storage, 1e-8 * r.inflow_m3_s) << "step " << s;
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Predictors, MassConservation,
+                         testing::Values(Convection::explicit_upwind, Convection::implicit_upwind), predictor_name);
 
 TEST(Gas, RejectsBadInputWithClearMessages) {
   auto expect_error = [](auto&& make, const std::string& fragment) {

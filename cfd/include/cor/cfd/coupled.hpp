@@ -43,6 +43,7 @@ struct BedSample {
   double ke_rotational_J = 0;
   double mean_vz_mps = 0;
   int pressure_iterations = 0;  // of the last gas step
+  int momentum_sweeps = 0;      // of the last gas step's implicit predictor (0: explicit)
 };
 
 class CoupledSimulation {
@@ -86,6 +87,7 @@ class CoupledSimulation {
   ParticleForces forces_;
   std::vector<Vec3> positions_, velocities_;
   int last_iterations_ = 0;
+  int last_sweeps_ = 0;
 };
 
 // Time-averaged vertical particle velocity across the width (x) in horizontal slabs at given heights,
