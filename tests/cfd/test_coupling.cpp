@@ -6,6 +6,7 @@
 #include <cmath>
 #include <numbers>
 #include <random>
+#include <string>
 
 #include "cor/cfd/coupling.hpp"
 #include "cor/common/error.hpp"
@@ -39,6 +40,171 @@ TEST(Coupling, KernelConservesParticleVolumeNearWallsToo) {
   EXPECT_EQ(coupling.clipped_solids_volume(), 0);
   x[5] = {0.031, 0.01, 0.01};
   EXPECT_THROW(coupling.deposit({x, v, r}), cor::Error);
+}
+
+// Everything deposit() and forces() produce, for comparing thread counts.
+struct CouplingResult {
+  std::vector<double> eps, beta, beta_velocity, drag, pressure_force, eps_seen;
+  double clipped = 0, on_grid = 0;
+};
+
+struct RandomBed {
+  std::vector<Vec3> x, v;
+  std::vector<double> r;
+};
+
+// 6,000 beads of 0.5-2 mm in a box of 1 cm cells, a fifth of them (with `packed`) in a cluster dense
+// enough to be clipped at min_void_fraction.
+RandomBed random_bed(bool packed) {
+  std::mt19937 rng(21);
+  std::uniform_real_distribution<double> ux(0, 0.10), uy(0, 0.08), uz(0, 0.20), ur(0.5e-3, 2e-3), uv(-0.2, 0.2),
+      cluster(0.0, 0.01);
+  RandomBed bed;
+  for (int p = 0; p < 6000; ++p) {
+    bed.x.push_back(packed && p % 5 == 0 ? Vec3{0.05 + cluster(rng), 0.04 + cluster(rng), 0.02 + cluster(rng)}
+                                         : Vec3{ux(rng), uy(rng), uz(rng)});
+    bed.v.push_back({uv(rng), uv(rng), uv(rng)});
+    bed.r.push_back(ur(rng));
+  }
+  return bed;
+}
+
+const Grid kBedGrid({{10, 8, 20}, {0, 0, 0}, {0.10, 0.08, 0.20}});
+
+// A gas that has flowed through the bed for two coupled steps (velocity and pressure gradient vary from
+// cell to cell), on its own Coupling.
+GasSolver flowing_gas(const RandomBed& bed) {
+  Boundaries bc;
+  bc.background_velocity_m_s = 0.8;
+  bc.patches.push_back({"jet", 0.04, 0.06, 0.03, 0.05, 5.0});
+  GasSolver gas(kBedGrid, GasProperties{}, bc);
+  const BvkDrag drag;
+  Coupling coupling(kBedGrid, drag);
+  MomentumExchange exchange(kBedGrid);
+  coupling.deposit({bed.x, bed.v, bed.r});
+  gas.initialise_void_fraction(coupling.void_fraction());
+  for (int s = 0; s < 2; ++s) {
+    coupling.forces({bed.x, bed.v, bed.r}, gas, exchange);
+    gas.set_void_fraction(coupling.void_fraction());
+    gas.step(0.5 * gas.max_stable_dt(), &exchange);
+  }
+  return gas;
+}
+
+CouplingResult couple(const ParticleView& view, const GasSolver& gas, int threads) {
+  const BvkDrag drag;
+  CouplingSettings settings;
+  settings.threads = threads;
+  Coupling coupling(kBedGrid, drag, settings);
+  MomentumExchange exchange(kBedGrid);
+  coupling.deposit(view);
+  const ParticleForces f = coupling.forces(view, gas, exchange);
+  CouplingResult out;
+  out.eps = coupling.void_fraction();
+  out.beta = exchange.beta;
+  for (const auto& c : exchange.beta_velocity) out.beta_velocity.insert(out.beta_velocity.end(), c.begin(), c.end());
+  for (size_t p = 0; p < view.positions.size(); ++p)
+    for (int a = 0; a < 3; ++a) {
+      out.drag.push_back(f.drag[p][a]);
+      out.pressure_force.push_back(f.pressure_gradient[p][a]);
+    }
+  out.eps_seen = f.void_fraction;
+  out.clipped = coupling.clipped_solids_volume();
+  out.on_grid = coupling.solids_volume_on_grid();
+  return out;
+}
+
+// max |a - b| relative to max |b|.
+double relative_difference(const std::vector<double>& a, const std::vector<double>& b) {
+  double worst = 0, scale = 0;
+  for (size_t i = 0; i < a.size(); ++i) {
+    worst = std::max(worst, std::abs(a[i] - b[i]));
+    scale = std::max(scale, std::abs(b[i]));
+  }
+  return scale > 0 ? worst / scale : worst;
+}
+
+// The chunks' cell sums are added in chunk order whatever thread ran them: 1, 2 and 3 threads (and "all"
+// with its timing-based choice) give the same bits.
+TEST(Coupling, ThreadCountDoesNotChangeABit) {
+  const RandomBed bed = random_bed(true);
+  const ParticleView view{bed.x, bed.v, bed.r};
+  const GasSolver gas = flowing_gas(bed);
+  const CouplingResult serial = couple(view, gas, 1);
+  ASSERT_GT(serial.clipped, 0) << "the packed cluster should be clipped at min_void_fraction";
+  for (int threads : {2, 3, 0}) {
+    const CouplingResult parallel = couple(view, gas, threads);
+    EXPECT_EQ(parallel.eps, serial.eps) << threads;
+    EXPECT_EQ(parallel.beta, serial.beta) << threads;
+    EXPECT_EQ(parallel.beta_velocity, serial.beta_velocity) << threads;
+    EXPECT_EQ(parallel.drag, serial.drag) << threads;
+    EXPECT_EQ(parallel.pressure_force, serial.pressure_force) << threads;
+    EXPECT_EQ(parallel.eps_seen, serial.eps_seen) << threads;
+    EXPECT_EQ(parallel.clipped, serial.clipped) << threads;
+    EXPECT_EQ(parallel.on_grid, serial.on_grid) << threads;
+  }
+}
+
+// The 6,000 particles make four chunks of 1,500; each chunk alone (fewer than 4,000 particles: one chunk,
+// the plain serial loop) gives that chunk's particle forces exactly, and the four together's solids and
+// exchange are the chunks' sums to round-off.
+TEST(Coupling, ChunksAddUpToTheSerialLoopsToRoundOff) {
+  const RandomBed bed = random_bed(false);
+  const GasSolver gas = flowing_gas(bed);
+  const CouplingResult all = couple({bed.x, bed.v, bed.r}, gas, 2);
+  ASSERT_EQ(all.clipped, 0);
+  const size_t cells = kBedGrid.cell_count(), chunk = bed.x.size() / static_cast<size_t>(Coupling::kChunks);
+  std::vector<double> solid(cells, 0.0), beta(cells, 0.0), beta_velocity(3 * cells, 0.0), drag, pressure_force;
+  for (size_t t = 0; t < static_cast<size_t>(Coupling::kChunks); ++t) {
+    const auto from = static_cast<long>(t * chunk), to = static_cast<long>((t + 1) * chunk);
+    const std::vector<Vec3> x(bed.x.begin() + from, bed.x.begin() + to), v(bed.v.begin() + from, bed.v.begin() + to);
+    const std::vector<double> r(bed.r.begin() + from, bed.r.begin() + to);
+    const CouplingResult part = couple({x, v, r}, gas, 1);
+    for (size_t c = 0; c < cells; ++c) {
+      solid[c] += 1 - part.eps[c];
+      beta[c] += part.beta[c];
+      for (int a = 0; a < 3; ++a) beta_velocity[a * cells + c] += part.beta_velocity[a * cells + c];
+    }
+    drag.insert(drag.end(), part.drag.begin(), part.drag.end());
+    pressure_force.insert(pressure_force.end(), part.pressure_force.begin(), part.pressure_force.end());
+  }
+  std::vector<double> all_solid(cells);
+  for (size_t c = 0; c < cells; ++c) all_solid[c] = 1 - all.eps[c];
+  EXPECT_LT(relative_difference(all_solid, solid), 1e-13);
+  EXPECT_LT(relative_difference(all.beta, beta), 1e-13);
+  EXPECT_LT(relative_difference(all.beta_velocity, beta_velocity), 1e-13);
+  EXPECT_EQ(all.drag, drag);
+  EXPECT_EQ(all.pressure_force, pressure_force);
+}
+
+// On threads the error still names the first bad particle (the serial loop's), and a failed deposit leaves
+// no stale solids behind: the next good deposit gives the serial void fraction.
+TEST(Coupling, ThreadedDepositNamesTheFirstBadParticleAndRecovers) {
+  const Grid grid({{6, 5, 8}, {0, 0, 0}, {0.03, 0.025, 0.04}});
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> ux(0, 0.03), uy(0, 0.025), uz(0, 0.04);
+  std::vector<Vec3> x, v(4000);
+  for (int p = 0; p < 4000; ++p) x.push_back({ux(rng), uy(rng), uz(rng)});
+  const std::vector<double> r(4000, 0.5e-3);
+  const BvkDrag drag;
+  CouplingSettings settings;
+  settings.threads = 2;
+  Coupling threaded(grid, drag, settings), serial(grid, drag);
+  serial.deposit({x, v, r});
+  std::vector<Vec3> bad = x;
+  bad[2500] = {0.031, 0.01, 0.01};  // second thread's chunk
+  bad[3900] = {0.01, -0.001, 0.01};
+  try {
+    threaded.deposit({bad, v, r});
+    ADD_FAILURE() << "no error";
+  } catch (const cor::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("particle 2500 "), std::string::npos) << e.what();
+  }
+  MomentumExchange exchange(grid);
+  const GasSolver gas(grid, GasProperties{}, Boundaries{});
+  EXPECT_THROW(threaded.forces({bad, v, r}, gas, exchange), cor::Error) << "forces() after a failed deposit";
+  threaded.deposit({x, v, r});
+  EXPECT_LT(relative_difference(threaded.void_fraction(), serial.void_fraction()), 1e-14);
 }
 
 // The slip at which drag plus buoyancy carries the particle's weight, K(eps, w) V w = (rho_p - rho_g) V g,

@@ -8,12 +8,19 @@
 // too). The same weights gather the gas quantities back to the particle (void fraction, velocity,
 // pressure gradient) and scatter the drag coefficient to the gas, so that action and reaction act on the
 // same cells.
+//
+// Threads: deposit() and forces() split the particles into kChunks contiguous chunks (one for a few
+// particles), which the threads share; each chunk scatters into its own per-cell buffers, which are then
+// added cell by cell in chunk order. So the results do not depend on the thread count, and differ from a
+// single chunk's (the serial loop's) only by that order of the sums (round-off).
+#include <cstddef>
 #include <span>
 #include <vector>
 
 #include "cor/cfd/drag.hpp"
 #include "cor/cfd/grid.hpp"
 #include "cor/cfd/solver.hpp"
+#include "cor/cfd/thread_choice.hpp"
 
 namespace cor::cfd {
 
@@ -26,6 +33,9 @@ struct ParticleView {
 struct CouplingSettings {
   double kernel_half_width_diameters = 1.0;  // full kernel width 2 d; cells of ~1.5 d get 2-3 cells per axis
   double min_void_fraction = 0.3;            // eps is clipped here (the clipped volume is reported)
+  // Threads of deposit() and forces(): 0 all cores (OpenMP's default) or one, whichever is faster (probed
+  // now and then, thread_choice.hpp), N > 0 exactly N (1 serial). The results do not depend on it.
+  int threads = 0;
   void validate() const;
 };
 
@@ -39,8 +49,11 @@ struct ParticleForces {
 
 class Coupling {
  public:
+  static constexpr int kChunks = 4;                    // for 2 and 4 threads an even share
+  static constexpr size_t kMinParticlesPerChunk = 1000;  // fewer particles: one chunk
   // Throws cor::Error on invalid settings.
   Coupling(const Grid& grid, const DragModel& drag, CouplingSettings settings = {});
+  int threads() const { return threads_; }  // settings.threads with 0 resolved to the cores
 
   // Kernel weights of every particle and the void fraction they leave. Throws cor::Error naming the first
   // particle outside the grid's box or with a non-positive radius.
@@ -60,19 +73,50 @@ class Coupling {
     size_t cell;
     double w;
   };
-  void spread(size_t particle, const Vec3& x, double diameter);
+  // One chunk of the particles, [begin, end): their weights and the cells they reach.
+  struct Chunk {
+    size_t begin = 0, end = 0;
+    std::vector<size_t> first;  // particle begin + q's weights: weights[first[q] .. first[q + 1])
+    std::vector<Weight> weights;
+    size_t lo = 0, hi = 0;      // the weights' cells lie in [lo, hi)
+    double volume = 0;          // the chunk's particle volume
+  };
+  // The gas at a cell centre, gathered by forces() (one cache line per weight instead of three).
+  struct CellSample {
+    double eps;
+    Vec3 velocity, pressure_gradient;
+  };
+  // A chunk's exchange per cell, scattered by forces(): beta and beta v_s.
+  struct CellExchange {
+    double beta;
+    Vec3 beta_velocity;
+  };
+  void spread(Chunk& chunk, const Vec3& x, double diameter) const;
+  void deposit_chunk(const ParticleView& particles, Chunk& chunk, std::vector<double>& solids);
   void sample_gas(const GasSolver& gas) const;
+  void forces_chunk(const ParticleView& particles, const GasSolver& gas, const Chunk& chunk,
+                    std::vector<CellExchange>& exchange, ParticleForces& out) const;
+  size_t cell_union_lo() const;
+  size_t cell_union_hi() const;
 
   Grid grid_;
   const DragModel& drag_;
   CouplingSettings settings_;
-  std::vector<size_t> first_;  // particle p's weights: weights_[first_[p] .. first_[p+1])
-  std::vector<Weight> weights_;
+  int threads_ = 1;               // settings_.threads resolved: the most it uses
+  ThreadChoice deposit_choice_{1, 1};
+  mutable ThreadChoice forces_choice_{1, 1};
+  size_t particle_count_ = 0;     // of the last deposit()
+  std::vector<Chunk> chunks_;     // of the last deposit()
   std::vector<double> eps_;
-  std::vector<double> solids_;  // deposit's per-cell solid volume, kept to avoid a per-step allocation
-  // forces()'s per-cell gas velocity and pressure gradient, sampled once per call rather than once per
-  // weight (scratch: forces() stays logically const, but two threads must not call it on one Coupling).
-  mutable std::vector<Vec3> cell_velocity_, cell_pressure_gradient_;
+  std::vector<double> solids_;    // deposit's solid volume per cell
+  // Per chunk: deposit's solid volume and forces()'s exchange per cell, all zero between calls (the
+  // reduction into solids_ / the MomentumExchange clears what it read). forces() writes its buffers and the
+  // gas samples, so two threads must not call it on one Coupling at once.
+  std::vector<std::vector<double>> chunk_solids_;
+  mutable std::vector<std::vector<CellExchange>> chunk_exchange_;
+  mutable std::vector<CellSample> samples_;
+  mutable int active_threads_ = 1;       // forces()'s team for this call
+  std::vector<double> clipped_per_plane_;
   double solids_on_grid_ = 0, clipped_ = 0;
 };
 
