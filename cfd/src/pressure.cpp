@@ -10,6 +10,11 @@ namespace cor::cfd {
 
 namespace {
 
+// Levels with fewer cells run on one thread: a parallel loop over a few thousand cells costs more in
+// fork/join than it saves (measured on the 2-core machine: bench_cfd_gas_step).
+constexpr size_t kMinCellsForThreads = 4096;
+
+
 size_t face_index(const Index3& n, int axis, int i, int j, int k) {
   Index3 d = n;
   ++d[axis];
@@ -40,10 +45,27 @@ void for_each_row(const Index3& n, Fn&& fn) {
     for (int j = 0; j < n[1]; ++j) fn(row_at(n, j, k), j, k);
 }
 
-double dot(const std::vector<double>& a, const std::vector<double>& b) {
-  double s = 0;
-  for (size_t i = 0; i < a.size(); ++i) s += a[i] * b[i];
-  return s;
+// The same, the planes k shared among `threads` threads (static blocks). fn must not throw.
+template <class Fn>
+void for_each_row_parallel(const Index3& n, int threads, Fn&& fn) {
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1)
+  for (int k = 0; k < n[2]; ++k)
+    for (int j = 0; j < n[1]; ++j) fn(row_at(n, j, k), j, k);
+}
+
+// sum over all rows of fn(row) (a row's own sum), in parallel over the planes k: each plane's sum is
+// stored and the planes are added in order, so the result does not depend on the thread count.
+template <class Fn>
+double sum_rows(const Index3& n, int threads, std::vector<double>& plane_sums, Fn&& fn) {
+#pragma omp parallel for num_threads(threads) schedule(static) if (threads > 1)
+  for (int k = 0; k < n[2]; ++k) {
+    double s = 0;
+    for (int j = 0; j < n[1]; ++j) s += fn(row_at(n, j, k));
+    plane_sums[k] = s;
+  }
+  double total = 0;
+  for (int k = 0; k < n[2]; ++k) total += plane_sums[k];
+  return total;
 }
 
 }  // namespace
@@ -56,19 +78,23 @@ MultigridPressureSolver::Level MultigridPressureSolver::make_level(const Index3&
     ++d[a];
     level.k[a].assign(cell_count(d), 0.0);
   }
+  level.diagonal.assign(level.padded_size(), 0.0);
   level.inverse_diagonal.assign(level.padded_size(), 0.0);
   level.x.assign(level.padded_size(), 0.0);
   level.b.assign(level.padded_size(), 0.0);
-  level.r.assign(level.padded_size(), 0.0);
   level.stride_y = static_cast<size_t>(n[0]) + 2;
   level.stride_z = level.stride_y * (static_cast<size_t>(n[1]) + 2);
   return level;
 }
 
-MultigridPressureSolver::MultigridPressureSolver(const Index3& cells, int smoothing_sweeps) : sweeps_(smoothing_sweeps) {
+MultigridPressureSolver::MultigridPressureSolver(const Index3& cells, int smoothing_sweeps, int threads)
+    : sweeps_(smoothing_sweeps) {
   for (int a = 0; a < 3; ++a)
     if (cells[a] < 1) throw Error("pressure solver: cell counts must be >= 1");
   if (sweeps_ < 1) throw Error("pressure solver: smoothing_sweeps must be >= 1");
+  if (threads < 0) throw Error("pressure solver: threads must be >= 0 (0: all cores)");
+  threads_ = available_threads(threads);
+  choice_ = ThreadChoice(threads, threads_);
   levels_.push_back(make_level(cells));
   while (cell_count(levels_.back().n) > static_cast<size_t>(kCoarsestCells)) {
     Index3 coarse = levels_.back().n;
@@ -79,6 +105,8 @@ MultigridPressureSolver::MultigridPressureSolver(const Index3& cells, int smooth
   coarsest_factor_.assign(m * m, 0.0);
   coarsest_work_.assign(m, 0.0);
   for (auto* v : {&r_, &z_, &q_, &direction_, &x_}) v->assign(levels_.front().padded_size(), 0.0);
+  plane_sums_.assign(static_cast<size_t>(cells[2]), 0.0);
+  set_active_threads(threads_);
 }
 
 // Coarse face = the fine faces it covers, summed (the conductance through the same area), times the fine
@@ -120,6 +148,7 @@ void MultigridPressureSolver::compute_inverse_diagonal(Level& level) {
       if (!(diagonal > 0))
         throw Error("pressure solver: cell (" + std::to_string(i) + ", " + std::to_string(j) + ", " + std::to_string(k) +
                     ") has no face coupling (diagonal " + std::to_string(diagonal) + ")");
+      level.diagonal[row.cell + i] = diagonal;
       level.inverse_diagonal[row.cell + i] = 1 / diagonal;
     }
   });
@@ -159,77 +188,50 @@ Stencil stencil_of(const Level& level) {
 
 void MultigridPressureSolver::apply_level(const Level& level, const std::vector<double>& x, std::vector<double>& y) {
   const Stencil s = stencil_of(level);
-  for_each_row(level.n, [&](const Row& row, int, int) {
+  for_each_row_parallel(level.n, level.threads, [&](const Row& row, int, int) {
     for (int i = 0; i < level.n[0]; ++i)
-      y[row.cell + i] = x[row.cell + i] / level.inverse_diagonal[row.cell + i] - s.neighbours(row, i, x.data());
+      y[row.cell + i] = x[row.cell + i] * level.diagonal[row.cell + i] - s.neighbours(row, i, x.data());
   });
 }
 
-void MultigridPressureSolver::residual(Level& level) {
+// One colour of red-black Gauss-Seidel: the cells with i + j + k of the colour's parity, each updated from
+// its six neighbours, which all have the other colour. So the cells of one colour are independent: any
+// order and any thread count give the same result. With zero_start the other colour's x counts as zero (the
+// first half-sweep of a V-cycle from a zero guess): x = b / diagonal, and x need not be cleared before.
+void MultigridPressureSolver::gauss_seidel_colour(Level& level, int colour, bool zero_start) {
   const Stencil s = stencil_of(level);
-  for_each_row(level.n, [&](const Row& row, int, int) {
-    for (int i = 0; i < level.n[0]; ++i) {
-      const size_t c = row.cell + i;
-      level.r[c] = level.b[c] - level.x[c] / level.inverse_diagonal[c] + s.neighbours(row, i, level.x.data());
+  const int nx = level.n[0];
+  double* x = level.x.data();
+  const double* b = level.b.data();
+  const double* inverse_diagonal = level.inverse_diagonal.data();
+  for_each_row_parallel(level.n, level.threads, [&](const Row& row, int j, int k) {
+    const int first = (j + k + colour) & 1;
+    if (zero_start) {
+      for (int i = first; i < nx; i += 2) x[row.cell + i] = b[row.cell + i] * inverse_diagonal[row.cell + i];
+    } else {
+      for (int i = first; i < nx; i += 2)
+        x[row.cell + i] = (b[row.cell + i] + s.neighbours(row, i, x)) * inverse_diagonal[row.cell + i];
     }
   });
 }
 
-namespace {
-
-// One Gauss-Seidel update of cell i of a row.
-template <class Level>
-void relax(Level& level, const Stencil& s, const Row& row, int i) {
-  const size_t c = row.cell + i;
-  level.x[c] = (level.b[c] + s.neighbours(row, i, level.x.data())) * level.inverse_diagonal[c];
-}
-
-}  // namespace
-
-// Lexicographic Gauss-Seidel (x fastest, then y, then z), two rows at a time: cell i - 1 of row j + 1 is
-// updated right after cell i of row j, which is all it needs from row j, so the result is the plain
-// sweep's while the two rows' recurrences through x[c - 1] interleave (one alone is latency-bound).
-void MultigridPressureSolver::gauss_seidel_forward(Level& level) {
-  const Stencil s = stencil_of(level);
-  const Index3& n = level.n;
-  for (int k = 0; k < n[2]; ++k) {
-    int j = 0;
-    for (; j + 1 < n[1]; j += 2) {
-      const Row lower = row_at(n, j, k), upper = row_at(n, j + 1, k);
-      relax(level, s, lower, 0);
-      for (int i = 1; i < n[0]; ++i) {
-        relax(level, s, lower, i);
-        relax(level, s, upper, i - 1);
+// coarse.b = the fine residual b - A x summed over each coarse cell's children, the residual computed on
+// the fly. The threads share the coarse planes, each of which has its own fine planes (no write conflicts).
+void MultigridPressureSolver::restrict_residual(const Level& fine, Level& coarse) {
+  const Stencil s = stencil_of(fine);
+  const Index3& n = coarse.n;
+  for_each_row_parallel(n, fine.threads, [&](const Row& coarse_row, int j, int k) {
+    double* out = coarse.b.data() + coarse_row.cell;
+    std::fill(out, out + n[0], 0.0);
+    for (int dk = 0; dk < children(k, fine.n[2]); ++dk)
+      for (int dj = 0; dj < children(j, fine.n[1]); ++dj) {
+        const Row row = row_at(fine.n, 2 * j + dj, 2 * k + dk);
+        for (int i = 0; i < fine.n[0]; ++i) {
+          const size_t c = row.cell + i;
+          out[i / 2] += fine.b[c] - fine.x[c] * fine.diagonal[c] + s.neighbours(row, i, fine.x.data());
+        }
       }
-      relax(level, s, upper, n[0] - 1);
-    }
-    if (j < n[1]) {
-      const Row last = row_at(n, j, k);
-      for (int i = 0; i < n[0]; ++i) relax(level, s, last, i);
-    }
-  }
-}
-
-// The forward sweep's adjoint: the same updates in reverse order (so that the V-cycle is symmetric).
-void MultigridPressureSolver::gauss_seidel_backward(Level& level) {
-  const Stencil s = stencil_of(level);
-  const Index3& n = level.n;
-  for (int k = n[2]; k-- > 0;) {
-    int j = n[1] - 1;
-    for (; j >= 1; j -= 2) {
-      const Row upper = row_at(n, j, k), lower = row_at(n, j - 1, k);
-      relax(level, s, upper, n[0] - 1);
-      for (int i = n[0] - 2; i >= 0; --i) {
-        relax(level, s, upper, i);
-        relax(level, s, lower, i + 1);
-      }
-      relax(level, s, lower, 0);
-    }
-    if (j >= 0) {
-      const Row last = row_at(n, j, k);
-      for (int i = n[0]; i-- > 0;) relax(level, s, last, i);
-    }
-  }
+  });
 }
 
 // Dense Cholesky of the coarsest level's matrix (at most kCoarsestCells rows).
@@ -291,7 +293,8 @@ void MultigridPressureSolver::solve_coarsest() {
       for (int i = 0; i < n[0]; ++i) level.x[level.padded(i, j, k)] = y[cell_index(n, i, j, k)];
 }
 
-// x = M b on level l from a zero start: smoothing, the coarse correction, the mirrored smoothing.
+// x = M b on level l from a zero start: smoothing (red then black, sweeps times), the coarse correction, the
+// mirrored smoothing (black then red): the post-smoother is the pre-smoother's adjoint, so M is symmetric.
 void MultigridPressureSolver::v_cycle(size_t l) {
   if (l + 1 == levels_.size()) {
     solve_coarsest();
@@ -299,99 +302,173 @@ void MultigridPressureSolver::v_cycle(size_t l) {
   }
   Level& fine = levels_[l];
   Level& coarse = levels_[l + 1];
-  std::fill(fine.x.begin(), fine.x.end(), 0.0);
   for (int s = 0; s < sweeps_; ++s) {
-    gauss_seidel_forward(fine);
+    gauss_seidel_colour(fine, 0, s == 0);
+    gauss_seidel_colour(fine, 1, false);
   }
-  residual(fine);
-  std::fill(coarse.b.begin(), coarse.b.end(), 0.0);
-  for_each_row(fine.n, [&](const Row& row, int j, int k) {
-    for (int i = 0; i < fine.n[0]; ++i) coarse.b[coarse.padded(i / 2, j / 2, k / 2)] += fine.r[row.cell + i];
-  });
+  restrict_residual(fine, coarse);
   v_cycle(l + 1);
-  for_each_row(fine.n, [&](const Row& row, int j, int k) {
-    for (int i = 0; i < fine.n[0]; ++i) fine.x[row.cell + i] += coarse.x[coarse.padded(i / 2, j / 2, k / 2)];
+  for_each_row_parallel(fine.n, fine.threads, [&](const Row& row, int j, int k) {
+    const double* correction = coarse.x.data() + coarse.padded(0, j / 2, k / 2);
+    for (int i = 0; i < fine.n[0]; ++i) fine.x[row.cell + i] += correction[i / 2];
   });
   for (int s = 0; s < sweeps_; ++s) {
-    gauss_seidel_backward(fine);
+    gauss_seidel_colour(fine, 1, false);
+    gauss_seidel_colour(fine, 0, false);
   }
 }
 
-void MultigridPressureSolver::precondition(const std::vector<double>& r, std::vector<double>& z) {
+// z = M r: the finest level works on r and z themselves (swapped in and out; their ghosts stay zero).
+void MultigridPressureSolver::precondition(std::vector<double>& r, std::vector<double>& z) {
   Level& finest = levels_.front();
-  std::copy(r.begin(), r.end(), finest.b.begin());
+  finest.b.swap(r);
+  finest.x.swap(z);
   v_cycle(0);
-  std::copy(finest.x.begin(), finest.x.end(), z.begin());
+  finest.b.swap(r);
+  finest.x.swap(z);
 }
+
+namespace {
+
+// Cell layout <-> padded layout of a level of n cells.
+void to_padded(const Index3& n, const std::vector<double>& cells, std::vector<double>& padded) {
+  for_each_row(n, [&](const Row& row, int j, int k) {
+    std::copy_n(cells.begin() + static_cast<long>(cell_index(n, 0, j, k)), n[0], padded.begin() + static_cast<long>(row.cell));
+  });
+}
+
+void from_padded(const Index3& n, const std::vector<double>& padded, std::vector<double>& cells) {
+  for_each_row(n, [&](const Row& row, int j, int k) {
+    std::copy_n(padded.begin() + static_cast<long>(row.cell), n[0], cells.begin() + static_cast<long>(cell_index(n, 0, j, k)));
+  });
+}
+
+}  // namespace
 
 void MultigridPressureSolver::apply(const std::vector<double>& x, std::vector<double>& y) {
   const Level& finest = levels_.front();
   const Index3& n = finest.n;
   if (x.size() != cell_count(n)) throw Error("pressure solver: apply() needs one value per cell");
   y.resize(x.size());
-  for_each_row(n, [&](const Row& row, int j, int k) {
-    std::copy_n(x.begin() + static_cast<long>(cell_index(n, 0, j, k)), n[0], x_.begin() + static_cast<long>(row.cell));
-  });
+  to_padded(n, x, x_);
   apply_level(finest, x_, q_);
-  for_each_row(n, [&](const Row& row, int j, int k) {
-    std::copy_n(q_.begin() + static_cast<long>(row.cell), n[0], y.begin() + static_cast<long>(cell_index(n, 0, j, k)));
-  });
+  from_padded(n, q_, y);
+}
+
+void MultigridPressureSolver::apply_preconditioner(const std::vector<double>& r, std::vector<double>& z) {
+  const Index3& n = levels_.front().n;
+  if (r.size() != cell_count(n)) throw Error("pressure solver: apply_preconditioner() needs one value per cell");
+  z.resize(r.size());
+  to_padded(n, r, r_);
+  precondition(r_, z_);
+  from_padded(n, z_, z);
 }
 
 // Preconditioned conjugate gradients on the padded finest level; the convergence test is Eigen's
 // ConjugateGradient's (|r| <= tolerance |b| on the recursively updated residual), so the tolerance keeps
-// the meaning it had with Eigen's IC-CG.
+// the meaning it had with Eigen's IC-CG. Every vector operation runs over the planes in parallel, the dot
+// products fused into the passes that produce their operands; sums are added plane by plane in order, so
+// the iterates do not depend on the thread count.
+void MultigridPressureSolver::set_active_threads(int threads) {
+  for (Level& level : levels_) level.threads = cell_count(level.n) >= kMinCellsForThreads ? threads : 1;
+}
+
 PressureSolveResult MultigridPressureSolver::solve(const std::vector<double>& b, std::vector<double>& p,
                                                    double tolerance, int max_iterations) {
+  set_active_threads(choice_.begin());
+  const PressureSolveResult result = solve_cg(b, p, tolerance, max_iterations);
+  choice_.done();
+  return result;
+}
+
+PressureSolveResult MultigridPressureSolver::solve_cg(const std::vector<double>& b, std::vector<double>& p,
+                                                      double tolerance, int max_iterations) {
   const Level& finest = levels_.front();
   const Index3& n = finest.n;
   if (b.size() != cell_count(n) || p.size() != cell_count(n))
     throw Error("pressure solver: solve() needs one value per cell");
+  const int threads = finest.threads, nx = n[0];
+  const Stencil s = stencil_of(finest);
+  const double* diagonal = finest.diagonal.data();
+  double *x = x_.data(), *r = r_.data(), *z = z_.data(), *q = q_.data(), *d = direction_.data();
   PressureSolveResult result;
-  std::fill(z_.begin(), z_.end(), 0.0);
-  for_each_row(n, [&](const Row& row, int j, int k) {
-    const size_t first = cell_index(n, 0, j, k);
-    std::copy_n(p.begin() + static_cast<long>(first), n[0], x_.begin() + static_cast<long>(row.cell));
-    std::copy_n(b.begin() + static_cast<long>(first), n[0], z_.begin() + static_cast<long>(row.cell));
+  // r = b - A p, and |b|^2, |r|^2.
+  double b_norm2 = 0, r_norm2 = 0;
+  to_padded(n, p, x_);
+  to_padded(n, b, r_);
+  b_norm2 = sum_rows(n, threads, plane_sums_, [&](const Row& row) {
+    double sum = 0;
+    for (int i = 0; i < nx; ++i) sum += r[row.cell + i] * r[row.cell + i];
+    return sum;
   });
-  const double b_norm2 = dot(z_, z_);
   if (b_norm2 == 0) {
     std::fill(p.begin(), p.end(), 0.0);
     result.converged = true;
     return result;
   }
   const double threshold2 = tolerance * tolerance * b_norm2;
-  apply_level(finest, x_, q_);
-  for (size_t i = 0; i < r_.size(); ++i) r_[i] = z_[i] - q_[i];
-  double r_norm2 = dot(r_, r_);
+  r_norm2 = sum_rows(n, threads, plane_sums_, [&](const Row& row) {
+    double sum = 0;
+    for (int i = 0; i < nx; ++i) {
+      const size_t c = row.cell + i;
+      r[c] -= x[c] * diagonal[c] - s.neighbours(row, i, x);
+      sum += r[c] * r[c];
+    }
+    return sum;
+  });
+  auto dot_r_z = [&] {
+    return sum_rows(n, threads, plane_sums_, [&](const Row& row) {
+      double sum = 0;
+      for (int i = 0; i < nx; ++i) sum += r[row.cell + i] * z[row.cell + i];
+      return sum;
+    });
+  };
   int iteration = 0;
   if (r_norm2 > threshold2) {
     precondition(r_, z_);
-    direction_ = z_;
-    double rz = dot(r_, z_);
+    r = r_.data();
+    z = z_.data();
+    for_each_row_parallel(n, threads, [&](const Row& row, int, int) { std::copy_n(z + row.cell, nx, d + row.cell); });
+    double rz = dot_r_z();
     while (iteration < max_iterations) {
-      apply_level(finest, direction_, q_);
-      const double alpha = rz / dot(direction_, q_);
-      for (size_t i = 0; i < x_.size(); ++i) {
-        x_[i] += alpha * direction_[i];
-        r_[i] -= alpha * q_[i];
-      }
+      // q = A d and d.q in one pass.
+      const double dq = sum_rows(n, threads, plane_sums_, [&](const Row& row) {
+        double sum = 0;
+        for (int i = 0; i < nx; ++i) {
+          const size_t c = row.cell + i;
+          q[c] = d[c] * diagonal[c] - s.neighbours(row, i, d);
+          sum += d[c] * q[c];
+        }
+        return sum;
+      });
+      const double alpha = rz / dq;
+      r_norm2 = sum_rows(n, threads, plane_sums_, [&](const Row& row) {
+        double sum = 0;
+        for (int i = 0; i < nx; ++i) {
+          const size_t c = row.cell + i;
+          x[c] += alpha * d[c];
+          r[c] -= alpha * q[c];
+          sum += r[c] * r[c];
+        }
+        return sum;
+      });
       ++iteration;
-      r_norm2 = dot(r_, r_);
       if (!(r_norm2 > threshold2)) break;  // also stops on NaN
       precondition(r_, z_);
-      const double rz_next = dot(r_, z_);
+      r = r_.data();
+      z = z_.data();
+      const double rz_next = dot_r_z();
       const double beta = rz_next / rz;
       rz = rz_next;
-      for (size_t i = 0; i < direction_.size(); ++i) direction_[i] = z_[i] + beta * direction_[i];
+      for_each_row_parallel(n, threads, [&](const Row& row, int, int) {
+        for (int i = 0; i < nx; ++i) d[row.cell + i] = z[row.cell + i] + beta * d[row.cell + i];
+      });
     }
   }
   result.iterations = iteration;
   result.relative_residual = std::sqrt(r_norm2 / b_norm2);
   result.converged = r_norm2 <= threshold2;
-  for_each_row(n, [&](const Row& row, int j, int k) {
-    std::copy_n(x_.begin() + static_cast<long>(row.cell), n[0], p.begin() + static_cast<long>(cell_index(n, 0, j, k)));
-  });
+  from_padded(n, x_, p);
   return result;
 }
 

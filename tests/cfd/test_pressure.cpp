@@ -198,6 +198,88 @@ TEST(Pressure, FullBedGridConvergesInFewIterations) {
   EXPECT_LE(again.iterations, 1);
 }
 
+// The red-black smoother's colours are independent and the dot products are added plane by plane, so the
+// iterates do not depend on the thread count: the same bits on 1, 2 and 3 threads (this grid threads its
+// two finest levels, 36,400 and 4,550 cells).
+TEST(Pressure, ThreadsGiveTheSameBits) {
+  const Index3 n{26, 14, 100};
+  const std::vector<double> b = random_field(cells(n), 19);
+  std::vector<double> serial;
+  int serial_iterations = 0;
+  for (int threads : {1, 2, 3}) {
+    MultigridPressureSolver solver(n, 2, threads);
+    EXPECT_EQ(solver.threads(), threads);
+    fill_bed_like(solver, n, 23);
+    std::vector<double> p(cells(n), 0.0);
+    const PressureSolveResult r = solver.solve(b, p, 1e-10, 1000);
+    ASSERT_TRUE(r.converged) << threads;
+    if (threads == 1) {
+      serial = p;
+      serial_iterations = r.iterations;
+    } else {
+      EXPECT_EQ(r.iterations, serial_iterations) << threads;
+      EXPECT_EQ(p, serial) << threads;
+    }
+  }
+}
+
+// CG needs a symmetric positive definite preconditioner: the V-cycle (red then black before the coarse
+// correction, black then red after) must satisfy r2.M r1 = r1.M r2 and r.M r > 0, on odd sizes and threads.
+TEST(Pressure, VCycleIsSymmetricPositiveDefinite) {
+  for (const Index3& n : {Index3{13, 7, 41}, Index3{26, 14, 40}}) {
+    MultigridPressureSolver solver(n, 2, 2);
+    fill_bed_like(solver, n, 29);
+    const std::vector<double> r1 = random_field(cells(n), 31), r2 = random_field(cells(n), 37);
+    std::vector<double> z1, z2;
+    solver.apply_preconditioner(r1, z1);
+    solver.apply_preconditioner(r2, z2);
+    double r2z1 = 0, r1z2 = 0, r1z1 = 0, norm = 0;
+    for (size_t i = 0; i < r1.size(); ++i) {
+      r2z1 += r2[i] * z1[i];
+      r1z2 += r1[i] * z2[i];
+      r1z1 += r1[i] * z1[i];
+      norm += z1[i] * z1[i];
+    }
+    norm = std::sqrt(norm * static_cast<double>(r1.size()));
+    EXPECT_NEAR(r2z1, r1z2, 1e-13 * norm) << n[0] << " x " << n[1] << " x " << n[2];
+    EXPECT_GT(r1z1, 0);
+  }
+}
+
+// A spouted bed's coefficients: k = eps^2 / a with a = eps rho/dt + beta, so the packed bed's faces
+// (beta ~ 1e5-1e6) conduct ~1000x less than the freeboard's, except a spout column through it; the
+// noise is +-30% per face. CG with the red-black V-cycle still converges fast, and to the true residual.
+TEST(Pressure, SpoutedBedContrastConvergesToTheTrueResidual) {
+  const Index3 n{26, 14, 167};
+  MultigridPressureSolver solver(n, 2, 2);
+  std::mt19937 rng(41);
+  std::uniform_real_distribution<double> noise(0.7, 1.3);
+  auto& k = solver.face_coefficients();
+  for (int a = 0; a < 3; ++a) {
+    std::fill(k[a].begin(), k[a].end(), 0.0);
+    for_each_face(n, a, [&](const Index3& f) {
+      if (f[a] == 0 || (f[a] == n[a] && a != 2)) return;
+      const bool spout = f[0] >= 11 && f[0] <= 14 && f[1] >= 5 && f[1] <= 8;
+      const double base = f[2] < 32 && !spout ? 1e-3 : 1.0;
+      k[a][face_index(n, a, f)] = base * noise(rng) * (f[a] == n[a] ? 2.0 : 1.0);
+    });
+  }
+  solver.update();
+  const std::vector<double> b = random_field(cells(n), 43);
+  std::vector<double> p(cells(n), 0.0), ap;
+  const PressureSolveResult r = solver.solve(b, p, 1e-10, 1000);
+  std::printf("spouted-bed contrast: %d iterations to %.1e\n", r.iterations, r.relative_residual);
+  ASSERT_TRUE(r.converged);
+  EXPECT_LE(r.iterations, 30);
+  solver.apply(p, ap);
+  double residual = 0, b_norm = 0;
+  for (size_t i = 0; i < b.size(); ++i) {
+    residual += (b[i] - ap[i]) * (b[i] - ap[i]);
+    b_norm += b[i] * b[i];
+  }
+  EXPECT_LT(std::sqrt(residual / b_norm), 1e-9);
+}
+
 TEST(Pressure, ZeroRightHandSideAndMissingDirichletFace) {
   const Index3 n{3, 2, 4};
   MultigridPressureSolver solver(n);
