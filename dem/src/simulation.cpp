@@ -74,20 +74,24 @@ inline double damping_window(const ContactKinematics& k, const ContactParameters
                                     : h.damped_until - 1.0;
   double window_end = 0.5;
   if (k.normal_velocity > 0) {
-    for (int pass = 0; pass < 2; ++pass) {  // the separation depends on the window through the force
-      const double force = p.kn_N_per_m * k.overlap - std::max(0.0, window_end - covered) * h.eta_n * k.normal_velocity;
-      // The coming step moves the bodies apart by dt (v(n+1/2) + dt F/m_eff) along n.
+    // The coming step moves the bodies apart by dt (v(n+1/2) + dt F/m_eff) along n; the separation depends
+    // on the window through the force, so a shortened window is computed again with itself (a second pass
+    // with the full half step would repeat the first).
+    auto end_of_window = [&](double end) {
+      const double force = p.kn_N_per_m * k.overlap - std::max(0.0, end - covered) * h.eta_n * k.normal_velocity;
       const double separation = dt * (k.normal_displacement_rate + dt * force / k.m_eff);
-      window_end = separation > k.overlap ? k.overlap / separation : 0.5;
-    }
+      return separation > k.overlap ? k.overlap / separation : 0.5;
+    };
+    window_end = end_of_window(0.5);
+    if (window_end != 0.5) window_end = end_of_window(window_end);
   }
   h.damped_until = window_end;
   return std::max(0.0, window_end - covered);
 }
 
 template <bool kWindowDamping>
-inline Vec3 lsd_force(const ContactKinematics& k, const ContactParameters& p, double dt, ContactHistory& h,
-                      bool first_step, Vec3& tangential_force) {
+inline Vec3 lsd_force(const ContactKinematics& k, const ContactParameters& p, double inv_kt, double dt,
+                      ContactHistory& h, bool first_step, Vec3& tangential_force) {
   double window = 1.0;
   if constexpr (kWindowDamping) window = damping_window(k, p, dt, first_step, h);
   const double eta_n = h.eta_n * window, eta_t = h.eta_t * window;
@@ -106,7 +110,7 @@ inline Vec3 lsd_force(const ContactKinematics& k, const ContactParameters& p, do
   if (ft2 > limit * limit) {
     // Sliding (Eq. 56): the force is mu |F_n| along the trial force; the spring is shortened to match.
     ft *= limit / std::sqrt(ft2);
-    h.spring = -(ft + k.tangential_velocity * eta_t) * (1.0 / p.kt_N_per_m);
+    h.spring = -(ft + k.tangential_velocity * eta_t) * inv_kt;
   }
   tangential_force = ft;
   return k.normal * fn + ft;
@@ -422,7 +426,18 @@ void Simulation::own_particles(int thread, bool advance) {
   const Domain& domain = setup_.domain;
   const bool external = !external_.empty();
   int rebuild = 0, left = 0, non_finite = 0;
+  // The wall histories ([particle * walls + wall], mostly idle) are too far apart for the hardware
+  // prefetcher: the entries of a particle's candidate walls are fetched a few particles ahead.
+  constexpr size_t kAhead = 8;
+  const size_t walls = walls_.size();
   for (size_t i = begin; i < end; ++i) {
+    if (i + kAhead < end)
+      for (std::uint32_t ahead = wall_candidates_[i + kAhead] | wall_touching_[i + kAhead]; ahead; ahead &= ahead - 1) {
+        const size_t w = static_cast<size_t>(std::countr_zero(ahead));
+        const char* entry = reinterpret_cast<const char*>(&wall_history_[(i + kAhead) * walls + w]);
+        __builtin_prefetch(entry, 1);
+        __builtin_prefetch(entry + sizeof(ContactHistory) - 1, 1);
+      }
     if (advance) {
       const Vec3 dv = f_[i] * (half_dt * inv_mass_[i]), dw = torque_[i] * (half_dt * inv_inertia_[i]);
       if constexpr (kFinishFirst) {  // the previous step's second half kick
@@ -510,6 +525,7 @@ void Simulation::wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Ve
   // radius + skin then) can be touched now.
   std::uint32_t& touching = wall_touching_[i];
   const ContactParameters& params = wall_contact_parameters();
+  const double inv_kt = 1.0 / params.kt_N_per_m;
   const size_t walls = walls_.size();
   const Vec3 position = x_[i];
   const double radius = radius_[i];
@@ -548,7 +564,7 @@ void Simulation::wall_forces(size_t i, std::uint32_t candidates, Vec3& force, Ve
       start_contact(h, impact, params, thread_index());
     }
     Vec3 ft;
-    force += lsd_force<kPredicted>(k, params, dt_, h, first_step, ft);
+    force += lsd_force<kPredicted>(k, params, inv_kt, dt_, h, first_step, ft);
     torque -= cross(normal, ft) * k.lever_i;
   }
 }
@@ -561,20 +577,26 @@ void Simulation::pair_forces(int thread) {
   ContactHistory* history = neighbors_.history_data();
   Vec3* spill_force = spill_force_[thread].data();
   Vec3* spill_torque = spill_torque_[thread].data();
+  // Raw pointers: the arrays' addresses stay in registers instead of being reloaded after every store.
+  const Vec3 *x = x_.data(), *v = v_.data(), *w = w_.data();
+  const Vec3 *v_damp = v_predicted_.data(), *w_damp = w_predicted_.data();
+  const double *radius = radius_.data(), *inv_mass = inv_mass_.data();
+  Vec3 *force = f_.data(), *torque = torque_.data();
   const ContactParameters& params = setup_.contact;
+  const double inv_kt = 1.0 / params.kt_N_per_m;
   const double dt = dt_;
   for (size_t i = begin; i < end; ++i) {
     const size_t p_end = row[i + 1];
     size_t p = row[i];
     if (p == p_end) continue;
-    const Vec3 xi = x_[i], vi = v_[i], wi = w_[i];
-    const double ri = radius_[i], inv_mass_i = inv_mass_[i];
+    const Vec3 xi = x[i], vi = v[i], wi = w[i];
+    const double ri = radius[i], inv_mass_i = inv_mass[i];
     Vec3 force_i{}, torque_i{};
     for (; p < p_end; ++p) {
       const size_t j = static_cast<size_t>(second[p]);
-      const Vec3 d = xi - x_[j];
+      const Vec3 d = xi - x[j];
       const double r2 = norm2(d);
-      const double rj = radius_[j], radsum = ri + rj;
+      const double rj = radius[j], radsum = ri + rj;
       ContactHistory& h = history[p];
       if (r2 >= radsum * radsum) {
         if (h.active) h.active = false;  // written only on change: most listed pairs never touch
@@ -586,41 +608,41 @@ void Simulation::pair_forces(int thread) {
       k.overlap = radsum - r;
       k.lever_i = (r2 + (ri - rj) * radsum) * (0.5 * inv_r);  // (r^2 + r_i^2 - r_j^2) / 2r
       k.lever_j = r - k.lever_i;
-      const Vec3 relative = vi - v_[j];
+      const Vec3 relative = vi - v[j];
       k.normal_displacement_rate = dot(relative, k.normal);
       k.tangential_displacement_rate =
-          tangent_part(relative - cross(wi * k.lever_i + w_[j] * k.lever_j, k.normal), k.normal);
+          tangent_part(relative - cross(wi * k.lever_i + w[j] * k.lever_j, k.normal), k.normal);
       if constexpr (kPredicted) {
-        const Vec3 damped = v_predicted_[i] - v_predicted_[j];
+        const Vec3 damped = v_damp[i] - v_damp[j];
         k.normal_velocity = dot(damped, k.normal);
-        k.tangential_velocity = tangent_part(
-            damped - cross(w_predicted_[i] * k.lever_i + w_predicted_[j] * k.lever_j, k.normal), k.normal);
+        k.tangential_velocity =
+            tangent_part(damped - cross(w_damp[i] * k.lever_i + w_damp[j] * k.lever_j, k.normal), k.normal);
       } else {
         k.normal_velocity = k.normal_displacement_rate;
         k.tangential_velocity = k.tangential_displacement_rate;
       }
       // The effective mass is needed only by the damping window and by a new contact.
-      if (kPredicted) k.m_eff = 1.0 / (inv_mass_i + inv_mass_[j]);
+      if (kPredicted) k.m_eff = 1.0 / (inv_mass_i + inv_mass[j]);
       const bool first_step = !h.active;
       if (first_step) {
-        if (!kPredicted) k.m_eff = 1.0 / (inv_mass_i + inv_mass_[j]);
+        if (!kPredicted) k.m_eff = 1.0 / (inv_mass_i + inv_mass[j]);
         ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], material_[j], temperature_[i],
                           temperature_[j], ri * rj / radsum, k.m_eff, false};
         start_contact(h, impact, params, thread);
       }
       Vec3 ft;
-      const Vec3 f = lsd_force<kPredicted>(k, params, dt, h, first_step, ft);
+      const Vec3 f = lsd_force<kPredicted>(k, params, inv_kt, dt, h, first_step, ft);
       const Vec3 n_cross_ft = cross(k.normal, ft);
       force_i += f;
       torque_i -= n_cross_ft * k.lever_i;
       // j > i: it is the thread's own particle unless past its range.
-      Vec3& force_j = j < end ? f_[j] : spill_force[j - end];
-      Vec3& torque_j = j < end ? torque_[j] : spill_torque[j - end];
+      Vec3& force_j = j < end ? force[j] : spill_force[j - end];
+      Vec3& torque_j = j < end ? torque[j] : spill_torque[j - end];
       force_j -= f;
       torque_j -= n_cross_ft * k.lever_j;
     }
-    f_[i] += force_i;
-    torque_[i] += torque_i;
+    force[i] += force_i;
+    torque[i] += torque_i;
   }
 }
 
