@@ -23,46 +23,12 @@ max_courant=${7:-}
 mkdir -p "$work"
 work=$(cd "$work" && pwd)  # absolute: the slice case names the settled bed by path
 
-if [[ ! -f "$work/settled/settled.csv" ]]; then
-  echo "settling 44,800 beads (once; cached in $work/settled)"
-  # The settling run with a token coupled time: run_cfd_case writes settled.csv before the gas starts.
-  python3 - "$here/bench/cfd/spouted_full.json" "$work/settle_case.json" <<'EOF'
-import json, sys
-j = json.load(open(sys.argv[1]))
-j["coupling"]["duration_s"] = 1e-5
-j["dem"]["particles"][0]["insert"] = "lattice"
-json.dump(j, open(sys.argv[2], "w"), indent=2)
-EOF
-  cp "$here/bench/cfd/spouted_full.json" "$work/spouted_full.json"
-  t0=$(date +%s.%N)
-  "$cor" dem run "$work/settle_case.json" --out "$work/settled" --quiet
-  echo "settling took $(python3 -c "print(round($(date +%s.%N) - $t0, 1))") s wall"
-fi
-
-python3 - "$here/bench/cfd/spouted_full.json" "$work/slice_case.json" "$work/settled/settled.csv" "$slice" "$tolerance" \
-  "$dem_threads" "$convection" "$max_courant" <<'EOF'
-import json, sys
-
-j = json.load(open(sys.argv[1]))
-group = j["dem"]["particles"][0]
-for key in ("spacing_m", "region_lo", "region_hi", "perturbation"):
-    group.pop(key)
-group["insert"] = "file"
-group["path"] = sys.argv[3]
-j["dem"]["time"]["duration_s"] = 1e-5
-j["coupling"]["duration_s"] = float(sys.argv[4])
-j["coupling"]["average_from_s"] = 0.0
-j["coupling"]["series_every"] = 1
-if sys.argv[5]:
-    j["gas"]["pressure_tolerance"] = float(sys.argv[5])
-if sys.argv[6]:
-    j["dem"]["threads"] = int(sys.argv[6])
-if sys.argv[7]:
-    j["gas"]["convection"] = sys.argv[7]
-if sys.argv[8]:
-    j["gas"]["max_courant"] = float(sys.argv[8])
-json.dump(j, open(sys.argv[2], "w"), indent=2)
-EOF
+source "$here/bench/cfd/full_bed_common.sh"
+ensure_settled "$cor" "$here" "$work"
+quoted() { if [[ -n "$1" ]]; then printf '"%s"' "$1"; fi; }  # a JSON string, or nothing (the case's own)
+restart_case "$here" "$work/settled/settled.csv" "$work/slice_case.json" "coupling.duration_s=$slice" \
+  "coupling.average_from_s=0.0" "coupling.series_every=1" "gas.pressure_tolerance=$tolerance" \
+  "dem.threads=$dem_threads" "gas.convection=$(quoted "$convection")" "gas.max_courant=$max_courant"
 slice_dir="$work/slice${tolerance:+_tol$tolerance}${dem_threads:+_threads$dem_threads}${convection:+_$convection}${max_courant:+_cfl$max_courant}"
 "$cor" dem run "$work/slice_case.json" --out "$slice_dir" --quiet
 python3 - "$slice_dir/summary.json" "$slice_dir/series.csv" "$work/slice_case.json" <<'EOF'
