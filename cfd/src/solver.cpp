@@ -188,11 +188,11 @@ double GasSolver::neighbour_value(int axis, const Index3& f, size_t id, int alon
     const size_t stride = face_stride_[axis][along];
     return u[dir > 0 ? id + stride : id - stride];
   }
-  return ghost_sign(axis, along, dir) * u[id];
+  return ghost_sign(along, dir) * u[id];
 }
 
 // The ghost value beyond a boundary is this sign times the face's own value (see neighbour_value).
-double GasSolver::ghost_sign(int, int along, int dir) const {
+double GasSolver::ghost_sign(int along, int dir) const {
   if (along == 2) return dir > 0 ? 1.0 : -1.0;
   const SideWall wall = along == 0 ? boundaries_.x_walls : boundaries_.y_walls;
   return wall == SideWall::free_slip ? 1.0 : -1.0;
@@ -282,7 +282,7 @@ void GasSolver::assemble_momentum(double dt, const MomentumExchange* exchange) {
         for (int dir : {-1, 1}) {
           const double a = convection * std::max(dir < 0 ? carrier : -carrier, 0.0) + viscous;
           const bool inside = f[b] + dir >= 0 && f[b] + dir <= last;
-          centre += inside ? a : a * (1 - ghost_sign(axis, b, dir));
+          centre += inside ? a : a * (1 - ghost_sign(b, dir));
           m.neighbour[2 * b + (dir > 0)].component[axis][id] = inside ? a : 0.0;
         }
       }
