@@ -9,7 +9,6 @@ add_library(cfd
   src/drag.cpp
   src/solver.cpp
   src/pressure.cpp
-  src/thread_choice.cpp
   src/coupling.cpp
   src/coupled.cpp
   src/case.cpp

@@ -3,6 +3,7 @@
 enable_language(C)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(ZLIB REQUIRED)
+find_package(OpenMP REQUIRED COMPONENTS CXX)
 add_library(cor_common
   src/csv.cpp
   src/files.cpp
@@ -11,10 +12,11 @@ add_library(cor_common
   src/plot.cpp
   src/png.cpp
   src/progress.cpp
-  src/strings.cpp)
+  src/strings.cpp
+  src/threads.cpp)
 target_include_directories(cor_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${HDF5_C_INCLUDE_DIRS})
 target_link_libraries(cor_common PUBLIC opencv_core opencv_imgproc nlohmann_json::nlohmann_json
-                      ${HDF5_C_LIBRARIES} PRIVATE ZLIB::ZLIB ${CMAKE_DL_LIBS})
+                      ${HDF5_C_LIBRARIES} PRIVATE ZLIB::ZLIB OpenMP::OpenMP_CXX ${CMAKE_DL_LIBS})
 # OpenCV's imgcodecs and videoio in a plugin loaded on first use (see include/cor/common/image_io.hpp).
 add_library(cor_image_io MODULE src/image_io_plugin.cpp)
 target_include_directories(cor_image_io PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "cor/common/error.hpp"
+#include "cor/common/threads.hpp"
 
 namespace cor::cfd {
 

@@ -182,13 +182,17 @@ void GasSolver::update_face_void_fraction() {
 // walls mirror, the outlet extrapolates with zero gradient.
 double GasSolver::neighbour_value(int axis, const Index3& f, size_t id, int along, int dir) const {
   const std::vector<double>& u = u_.component[axis];
-  const int g = f[along] + dir;
-  const int last = along == axis ? grid_.n(along) : grid_.n(along) - 1;
-  if (g >= 0 && g <= last) {
+  if (has_neighbour(axis, f, along, dir)) {
     const size_t stride = face_stride_[axis][along];
     return u[dir > 0 ? id + stride : id - stride];
   }
   return ghost_sign(along, dir) * u[id];
+}
+
+// Whether the face of `axis` at f moved by dir along `along` exists (else the boundary's ghost stands in).
+bool GasSolver::has_neighbour(int axis, const Index3& f, int along, int dir) const {
+  const int g = f[along] + dir, last = along == axis ? grid_.n(along) : grid_.n(along) - 1;
+  return g >= 0 && g <= last;
 }
 
 // The ghost value beyond a boundary is this sign times the face's own value (see neighbour_value).
@@ -274,14 +278,14 @@ void GasSolver::assemble_momentum(double dt, const MomentumExchange* exchange) {
       const double eps = face_eps_.component[axis][id];
       const auto [beta, beta_v] = face_exchange(exchange, axis, c);
       const double u = u_.component[axis][id];
-      double centre = eps * density_ / dt + beta;
+      const double time_and_drag = eps * density_ / dt + beta;
+      double centre = time_and_drag;
       for (int b = 0; b < 3; ++b) {
         const double carrier = b == axis ? u : transverse_velocity(axis, f, b);
         const double convection = eps * density_ / grid_.h(b), viscous = eps * gas_.viscosity_Pa_s / (grid_.h(b) * grid_.h(b));
-        const int last = b == axis ? grid_.n(b) : grid_.n(b) - 1;
         for (int dir : {-1, 1}) {
           const double a = convection * std::max(dir < 0 ? carrier : -carrier, 0.0) + viscous;
-          const bool inside = f[b] + dir >= 0 && f[b] + dir <= last;
+          const bool inside = has_neighbour(axis, f, b, dir);
           centre += inside ? a : a * (1 - ghost_sign(b, dir));
           m.neighbour[2 * b + (dir > 0)].component[axis][id] = inside ? a : 0.0;
         }
@@ -291,7 +295,7 @@ void GasSolver::assemble_momentum(double dt, const MomentumExchange* exchange) {
                                   eps * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
       // The correction's diagonal is the time and drag part only (incremental pressure correction): with the
       // full a_c (SIMPLE's d) a single correction per step overshoots once the neighbours dominate a_c.
-      d_.component[axis][id] = eps / (eps * density_ / dt + beta);
+      d_.component[axis][id] = eps / time_and_drag;
     });
 }
 
@@ -425,9 +429,9 @@ double GasSolver::largest_velocity_over_h() const {
 double GasSolver::max_stable_dt() const {
   const double c1 = largest_velocity_over_h();
   const double convective = c1 > 0 ? settings_.max_courant / c1 : std::numeric_limits<double>::infinity();
+  if (momentum_) return convective;
   double inverse_h2 = 0;
   for (int a = 0; a < 3; ++a) inverse_h2 += 1 / (grid_.h(a) * grid_.h(a));
-  if (momentum_) return convective;
   // Explicit diffusion is stable for nu dt sum(2/h^2) <= 1.
   const double viscous = density_ / (2 * gas_.viscosity_Pa_s * inverse_h2);
   return std::min(convective, viscous);

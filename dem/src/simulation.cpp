@@ -9,6 +9,7 @@
 
 #include "cor/common/error.hpp"
 #include "cor/common/strings.hpp"
+#include "cor/common/threads.hpp"
 #include "team_barrier.hpp"
 
 #ifdef _OPENMP
@@ -26,15 +27,6 @@ int thread_index() {
   return omp_get_thread_num();
 #else
   return 0;
-#endif
-}
-
-int available_threads(int requested) {
-  if (requested > 0) return requested;
-#ifdef _OPENMP
-  return std::max(1, omp_get_max_threads());
-#else
-  return 1;
 #endif
 }
 

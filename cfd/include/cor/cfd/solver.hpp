@@ -108,6 +108,7 @@ class GasSolver {
   double neighbour_value(int axis, const Index3& f, size_t id, int along, int dir) const;
   double transverse_velocity(int axis, const Index3& f, int component) const;
   double explicit_terms(int axis, const Index3& f, size_t id) const;
+  bool has_neighbour(int axis, const Index3& f, int along, int dir) const;
   double ghost_sign(int along, int dir) const;
   double pressure_difference_over_distance(int axis, const Index3& f, size_t below, size_t above,
                                            const std::vector<double>& p) const;

@@ -15,9 +15,6 @@
 
 namespace cor::cfd {
 
-// requested > 0: requested; 0: the cores OpenMP offers (1 without OpenMP).
-int available_threads(int requested);
-
 class ThreadChoice {
  public:
   // requested > 0: always that many (no probing); 0: choose between 1 and `all`.
