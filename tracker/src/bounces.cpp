@@ -4,6 +4,10 @@
 #include <cmath>
 #include <limits>
 
+#include "bounce_fit.hpp"
+#include "cor/common/strings.hpp"
+#include "phases.hpp"
+
 namespace cor::tracker {
 
 namespace {
@@ -19,18 +23,28 @@ void add_flag(std::string& flags, const std::string& flag) {
   flags += flag;
 }
 
+// Contacts are the lowest points (local maxima of image y) of the motion, where the particle had come
+// down from well above: impossible in free flight, where y is convex in time. The rows differ from
+// bounce to bounce when the plate is seen from above and the particle moves in depth.
 struct ContactFinder {
   const std::vector<Detection>& dets;
-  std::vector<size_t> found;  // detections with a particle, in frame order
-  double y_ref;               // centre row at contact (or the lowest seen)
-  double near_px;             // a lowest point this close to y_ref can be a contact
+  std::vector<size_t> found;  // detections of the moving particle, in frame order
+  double prominence_px;       // how far above it the particle must have been before
 
-  // Local maxima of image y (lowest points): impossible in free flight, where y is convex in time.
+  static bool in_motion(const Detection& d) {
+    return d.found && (d.flags & (kInconsistent | kUnreadable)) == 0 && (d.phase == Phase::flight || d.phase == Phase::contact);
+  }
+
   std::vector<size_t> candidates() const {
     std::vector<size_t> out;  // indices into dets
     for (size_t k = 1; k + 1 < found.size(); ++k) {
       double y = dets[found[k]].y_px, prev = dets[found[k - 1]].y_px, next = dets[found[k + 1]].y_px;
-      if (y >= prev && y > next && y >= y_ref - near_px) out.push_back(found[k]);
+      if (!(y >= prev && y > next)) continue;
+      double highest_before = y, highest_after = y;
+      for (size_t j = k; j-- > 0 && found[k] - found[j] <= 8;) highest_before = std::min(highest_before, dets[found[j]].y_px);
+      for (size_t j = k + 1; j < found.size() && found[j] - found[k] <= 8; ++j)
+        highest_after = std::min(highest_after, dets[found[j]].y_px);
+      if (y - highest_before >= prominence_px || y - highest_after >= prominence_px) out.push_back(found[k]);
     }
     return merge_without_flight_between(out);
   }
@@ -91,86 +105,128 @@ void fit_segments(std::vector<Segment>& segments, std::vector<Detection>& dets, 
   }
 }
 
+// dy/dt at a flight's end from its fit; nothing when it has too few frames for one (the contact is then
+// a lowest point between higher ones, which is all its frames can tell).
+std::optional<double> end_slope(const Segment& seg, bool at_end) {
+  if (!seg.fit) return std::nullopt;
+  return seg.fit->vy(at_end ? seg.fit->t_last : seg.fit->t_first);
+}
+
 // A contact is real only if the flight before it ends falling and the one after starts rising; a false
 // one (noise at a low apex) is dropped and the flights around it merged.
 std::optional<size_t> first_false_contact(const std::vector<Segment>& segments) {
   for (size_t j = 0; j + 1 < segments.size(); ++j) {
-    const auto& pre = segments[j].fit;
-    const auto& post = segments[j + 1].fit;
-    if ((pre && pre->vy(pre->t_last) <= 0) || (post && post->vy(post->t_first) >= 0)) return j;
+    const auto pre = end_slope(segments[j], true);
+    const auto post = end_slope(segments[j + 1], false);
+    if ((pre && *pre <= 0) || (post && *post >= 0)) return j;
   }
   return std::nullopt;
 }
 
-BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_seg, const Detection& lowest,
-                                  const std::optional<double>& contact_y, double frame_interval) {
+std::vector<FitPoint> points_of(const std::vector<size_t>& members, const std::vector<Detection>& dets) {
+  std::vector<FitPoint> pts;
+  for (size_t i : members) pts.push_back({dets[i].t_s, dets[i].x_px, dets[i].y_px});
+  return pts;
+}
+
+// Horizontal speed of a flight: least squares of x against t.
+double horizontal_speed(const std::vector<FitPoint>& pts) {
+  double st = 0, sx = 0, stt = 0, stx = 0;
+  for (const auto& p : pts) st += p.t, sx += p.x, stt += p.t * p.t, stx += p.t * p.x;
+  const double n = static_cast<double>(pts.size()), den = n * stt - st * st;
+  return den > 0 ? (n * stx - st * sx) / den : 0.0;
+}
+
+// Few frames a flight: one acceleration for both flights of the bounce is all the frames can tell.
+constexpr size_t kFramesForOwnAcceleration = 10;
+
+std::optional<BounceFit> fit_with_lowest(std::vector<FitPoint>& before, std::vector<FitPoint>& after,
+                                         const Detection& lowest, BounceAccel accel, double fixed) {
+  std::optional<BounceFit> best = fit_bounce(before, after, accel, fixed);
+  if (!lowest.usable() || !best) return best;
+  // The lowest frame is on one side of the contact or the other (at a low frame rate it is seldom in
+  // contact): it joins the side where it fits within three sigmas, the better one.
+  const FitPoint p{lowest.t_s, lowest.x_px, lowest.y_px};
+  const double allowed = best->sigma_px * best->sigma_px * (best->points - best->parameters) + 9 * best->sigma_px * best->sigma_px;
+  std::optional<BounceFit> chosen;
+  int side = -1;
+  for (int s = 0; s < 2; ++s) {
+    std::vector<FitPoint> b = before, a = after;
+    (s == 0 ? b : a).push_back(p);
+    std::sort(b.begin(), b.end(), [](auto& x, auto& y) { return x.t < y.t; });
+    std::sort(a.begin(), a.end(), [](auto& x, auto& y) { return x.t < y.t; });
+    auto f = fit_bounce(b, a, accel, fixed);
+    if (!f) continue;
+    const double ssr = f->sigma_px * f->sigma_px * (f->points - f->parameters);
+    if (ssr <= allowed && (!chosen || f->sigma_px < chosen->sigma_px)) chosen = f, side = s;
+  }
+  if (!chosen) return best;
+  (side == 0 ? before : after).push_back(p);
+  return chosen;
+}
+
+BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_seg, const std::vector<Detection>& dets,
+                                  size_t lowest_index, const AnalysisOptions& options, double frame_interval) {
+  const Detection& lowest = dets[lowest_index];
   BounceMeasurement b;
   b.t_impact_s = lowest.t_s;
-  b.frames_before = static_cast<int>(pre_seg.members.size());
-  b.frames_after = static_cast<int>(post_seg.members.size());
-  if (!pre_seg.fit) add_flag(b.flags, "no_fit_before: " + pre_seg.problem);
-  if (!post_seg.fit) add_flag(b.flags, "no_fit_after: " + post_seg.problem);
-  if (!pre_seg.fit || !post_seg.fit) return b;
-  const BallisticFit& pre = *pre_seg.fit;
-  const BallisticFit& post = *post_seg.fit;
-
-  std::optional<SpeedAt> in, out;
-  if (contact_y) {
-    in = pre.at_level(*contact_y, true);
-    out = post.at_level(*contact_y, false);
+  std::vector<FitPoint> before = points_of(pre_seg.members, dets), after = points_of(post_seg.members, dets);
+  const BounceAccel accel = options.fixed_accel_px_s2 ? BounceAccel::fixed
+                            : std::min(before.size(), after.size()) < kFramesForOwnAcceleration ? BounceAccel::shared
+                                                                                                  : BounceAccel::separate;
+  const std::optional<BounceFit> fit =
+      fit_with_lowest(before, after, lowest, accel, options.fixed_accel_px_s2.value_or(0.0));
+  b.frames_before = static_cast<int>(before.size());
+  b.frames_after = static_cast<int>(after.size());
+  if (!fit) {
+    if (before.size() < 2) add_flag(b.flags, "no_fit_before: " + std::to_string(before.size()) + " clean frames");
+    if (after.size() < 2) add_flag(b.flags, "no_fit_after: " + std::to_string(after.size()) + " clean frames");
+    if (before.size() >= 2 && after.size() >= 2)
+      add_flag(b.flags, "too_few_frames: " + std::to_string(before.size() + after.size()) + " around the contact");
+    return b;
   }
-  if (!in || !out) {
-    auto t_meet = meeting_time(pre, post);
-    if (!t_meet) {
-      add_flag(b.flags, "fits_do_not_meet");
-      return b;
-    }
-    in = pre.at_time(*t_meet);
-    out = post.at_time(*t_meet);
-    if (contact_y) add_flag(b.flags, "contact_from_meeting");
-  }
-  b.t_impact_s = in->t;
-  b.contact_duration_s = out->t - in->t;
-  b.v_impact_px_s = in->v;
-  b.v_rebound_px_s = -out->v;
-  b.v_impact_std_px_s = in->v_std;
-  b.v_rebound_std_px_s = out->v_std;
-  b.vx_impact_px_s = pre.vx;
-  b.vx_rebound_px_s = post.vx;
-  if (!(b.v_impact_px_s > 0 && b.v_rebound_px_s > 0)) {
+  b.t_impact_s = fit->t_c;
+  b.contact_duration_s = std::nan("");  // the frames do not resolve it: the fit joins the flights at one time
+  b.v_impact_px_s = fit->v_in;
+  b.v_rebound_px_s = fit->v_out;
+  b.v_impact_std_px_s = fit->v_in_std;
+  b.v_rebound_std_px_s = fit->v_out_std;
+  b.vx_impact_px_s = horizontal_speed(before);
+  b.vx_rebound_px_s = horizontal_speed(after);
+  b.contact_y_px = fit->y_c;
+  b.contact_y_std_px = fit->y_c_std;
+  b.accel_px_s2 = fit->a_in;
+  b.accel_std_px_s2 = fit->a_in_std;
+  b.accel_shared = accel == BounceAccel::shared;
+  b.fit_sigma_px = fit->sigma_px;
+  if (!(fit->v_in > 0 && fit->v_out > 0)) {
     add_flag(b.flags, "not_a_bounce");
     return b;
   }
-  b.cor = b.v_rebound_px_s / b.v_impact_px_s;
-  b.cor_std = b.cor * std::hypot(b.v_impact_std_px_s / b.v_impact_px_s, b.v_rebound_std_px_s / b.v_rebound_px_s);
+  b.cor = fit->cor;
+  b.cor_std = fit->cor_std;
   b.measured = true;
-  if (in->t < pre.t_last - frame_interval || out->t > post.t_first + frame_interval)
-    add_flag(b.flags, "contact_outside_gap");
-  if (std::abs(b.contact_duration_s) > 2 * frame_interval) add_flag(b.flags, "long_contact");
+  if (b.accel_shared) add_flag(b.flags, "few_frames_shared_accel");
+  if (options.plate_y_px && fit->y_c > *options.plate_y_px + 1) add_flag(b.flags, "contact_below_plate_line");
+  (void)frame_interval;
   return b;
-}
-
-ContactFinder make_finder(const std::vector<Detection>& dets, const AnalysisOptions& options,
-                          std::optional<double> diameter, std::optional<double>& contact_y) {
-  ContactFinder finder{dets, {}, 0, 0};
-  double lowest = -std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i < dets.size(); ++i)
-    if (dets[i].found) finder.found.push_back(i), lowest = std::max(lowest, dets[i].y_px);
-  const double d = diameter.value_or(20.0);
-  if (options.plate_y_px && diameter) contact_y = *options.plate_y_px - d / 2;
-  finder.y_ref = contact_y.value_or(lowest);
-  finder.near_px = d;
-  return finder;
 }
 }  // namespace
 
 TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const AnalysisOptions& options) {
   TrajectoryAnalysis result;
+  const MotionSpan span = classify_motion(dets);
+  if (span.release) result.release_frame = dets[*span.release].frame;
+  if (span.rest_start) result.rest_frame = dets[*span.rest_start].frame;
+  if (span.end) result.end_frame = dets[*span.end].frame;
   std::vector<double> diameters;
   for (const auto& d : dets)
     if (d.usable()) diameters.push_back(d.diameter_px);
   result.diameter_px = median(diameters);
-  ContactFinder finder = make_finder(dets, options, result.diameter_px, result.contact_y_px);
+  if (!result.diameter_px) result.diameter_px = span.diameter_px;
+  ContactFinder finder{dets, {}, std::max(2.0, 0.1 * result.diameter_px.value_or(20.0))};
+  for (size_t i = 0; i < dets.size(); ++i)
+    if (ContactFinder::in_motion(dets[i])) finder.found.push_back(i);
   std::vector<size_t> contacts = finder.candidates();
 
   while (true) {
@@ -181,37 +237,38 @@ TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const Analys
     if (!false_contact) break;
     contacts.erase(contacts.begin() + static_cast<long>(*false_contact));
   }
-  for (size_t c : contacts) dets[c].flags |= kInContact;
+  for (size_t c : contacts) dets[c].flags |= kInContact, dets[c].phase = Phase::contact;
   for (auto& d : dets)
-    if (d.found && (d.flags & kTouchesPlate)) d.flags |= kInContact;
+    if (d.found && (d.flags & kTouchesPlate) && d.phase == Phase::flight) d.flags |= kInContact, d.phase = Phase::contact;
 
   const double frame_interval = dets.size() > 1 ? (dets.back().t_s - dets.front().t_s) /
                                                       std::max<double>(1, dets.back().frame - dets.front().frame)
                                                 : 0.0;
   for (size_t j = 0; j < contacts.size(); ++j) {
-    BounceMeasurement b = measure_contact(result.segments[j], result.segments[j + 1], dets[contacts[j]],
-                                          result.contact_y_px, frame_interval);
+    BounceMeasurement b = measure_contact(result.segments[j], result.segments[j + 1], dets, contacts[j], options,
+                                          frame_interval);
     b.index = static_cast<int>(j + 1);
     b.segment_before = static_cast<int>(j);
     b.segment_after = static_cast<int>(j + 1);
+    if (b.measured && !result.contact_y_px) result.contact_y_px = b.contact_y_px;
     result.bounces.push_back(b);
   }
   for (size_t s = 0; s < result.segments.size(); ++s) {
     const auto& fit = result.segments[s].fit;
-    if (fit && fit->rms_px > 1.0)
-      result.warnings.push_back("flight " + std::to_string(s + 1) + " fits poorly (rms " +
-                                std::to_string(fit->rms_px) + " px): a contact may be missed inside it");
+    if (fit && fit->rms_px > std::max(1.0, 0.02 * result.diameter_px.value_or(0.0)))
+      result.warnings.push_back("flight " + std::to_string(s + 1) + " fits poorly (rms " + format_sig(fit->rms_px, 3) +
+                                " px): a contact may be missed inside it");
   }
   return result;
 }
 
-std::vector<BounceMeasurement> finite_difference_bounces(const std::vector<Detection>& dets,
-                                                         const AnalysisOptions& options) {
-  std::vector<double> diameters;
-  for (const auto& d : dets)
-    if (d.found) diameters.push_back(d.diameter_px);
-  std::optional<double> contact_y;
-  ContactFinder finder = make_finder(dets, options, median(diameters), contact_y);
+std::vector<BounceMeasurement> finite_difference_bounces(const std::vector<Detection>& detections,
+                                                         const AnalysisOptions&) {
+  std::vector<Detection> dets = detections;
+  const MotionSpan span = classify_motion(dets);
+  ContactFinder finder{dets, {}, std::max(2.0, 0.1 * span.diameter_px.value_or(20.0))};
+  for (size_t i = 0; i < dets.size(); ++i)
+    if (ContactFinder::in_motion(dets[i])) finder.found.push_back(i);
   std::vector<BounceMeasurement> out;
   for (size_t c : finder.candidates()) {
     auto k = std::find(finder.found.begin(), finder.found.end(), c) - finder.found.begin();

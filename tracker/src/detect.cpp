@@ -15,7 +15,7 @@ std::string flags_text(unsigned flags) {
   static const std::pair<unsigned, const char*> names[] = {
       {kNoParticle, "no_particle"},   {kTouchesPlate, "touches_plate"}, {kTouchesBorder, "touches_border"},
       {kSecondParticle, "second_particle"}, {kUnreadable, "unreadable"}, {kFitOutlier, "fit_outlier"},
-      {kInContact, "in_contact"}};
+      {kInContact, "in_contact"}, {kInconsistent, "inconsistent"}};
   std::string text;
   for (auto [bit, name] : names)
     if (flags & bit) {
@@ -23,6 +23,18 @@ std::string flags_text(unsigned flags) {
       text += name;
     }
   return text;
+}
+
+const char* phase_name(Phase phase) {
+  switch (phase) {
+    case Phase::none: return "none";
+    case Phase::held: return "held";
+    case Phase::flight: return "flight";
+    case Phase::contact: return "contact";
+    case Phase::rest: return "rest";
+    case Phase::after_end: return "after_end";
+  }
+  return "none";
 }
 
 cv::Mat to_float_grey(const cv::Mat& frame, double full_scale) {

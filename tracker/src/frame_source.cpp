@@ -27,11 +27,27 @@ bool is_image_file(const fs::path& p) {
 }
 }  // namespace
 
-cv::Mat to_single_channel(const cv::Mat& decoded, const std::string& what) {
+std::string ChannelMix::describe() const {
+  if (grey) return "grey";
+  return "colour projection B,G,R = " + format_sig(weights[0], 3) + "," + format_sig(weights[1], 3) + "," +
+         format_sig(weights[2], 3) + " + " + format_sig(offset, 3);
+}
+
+cv::Mat to_single_channel(const cv::Mat& decoded, const std::string& what, const ChannelMix& mix) {
   if (decoded.empty()) throw Error(what + ": cannot decode image (unreadable or truncated)");
   if (decoded.depth() != CV_8U && decoded.depth() != CV_16U)
     throw Error(what + ": unsupported pixel type (8- or 16-bit integer frames expected)");
   if (decoded.channels() == 1) return decoded;
+  if (!mix.grey && (decoded.channels() == 3 || decoded.channels() == 4)) {
+    // A 1x4 (or 1x5 for BGRA) matrix: the weights and the offset, saturated to the frame's depth.
+    const double full = decoded.depth() == CV_16U ? 257.0 : 1.0;
+    cv::Mat m = cv::Mat::zeros(1, decoded.channels() + 1, CV_32F);
+    for (int c = 0; c < 3; ++c) m.at<float>(0, c) = mix.weights[c];
+    m.at<float>(0, decoded.channels()) = static_cast<float>(mix.offset * full);
+    cv::Mat out;
+    cv::transform(decoded, out, m);
+    return out;
+  }
   cv::Mat grey;
   if (decoded.channels() == 3)
     cv::cvtColor(decoded, grey, cv::COLOR_BGR2GRAY);
@@ -75,7 +91,9 @@ FolderSource::FolderSource(const fs::path& folder) : folder_(folder) {
   files_ = std::move(files);
   numbers_ = std::move(numbers);
 
-  cv::Mat first = read(0);
+  const cv::Mat native = read_native(0);
+  colour_ = native.channels() >= 3;
+  const cv::Mat first = single_channel(native, files_[0].string());
   full_scale_ = first.depth() == CV_16U ? 65535.0 : 255.0;
   cv::Mat probe;
   const cv::Range top(0, 1);
@@ -94,11 +112,18 @@ bool FolderSource::read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat
   return true;
 }
 
-cv::Mat FolderSource::read(size_t i) const {
+cv::Mat FrameSource::single_channel(const cv::Mat& decoded, const std::string& what) const {
+  return to_single_channel(decoded, what, mix_);
+}
+
+cv::Mat FolderSource::read_native(size_t i) const {
   if (auto bmp = read_grey_bmp(files_.at(i))) return *bmp;  // the common camera export, read directly
   cv::Mat decoded = image_io::read(files_.at(i), cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
-  return to_single_channel(decoded, files_[i].string());
+  if (decoded.empty()) throw Error(files_[i].string() + ": cannot decode image (unreadable or truncated)");
+  return decoded;
 }
+
+cv::Mat FolderSource::read(size_t i) const { return single_channel(read_native(i), files_[i].string()); }
 
 std::unique_ptr<FrameSource> open_source(const fs::path& path) {
   std::error_code ec;

@@ -25,7 +25,7 @@ std::map<size_t, int> segment_of_detection(const TrackResult& r) {
 
 void write_trajectory_csv(const TrackResult& r, const fs::path& path) {
   CsvWriter csv({"frame", "t_s", "x_px", "y_px", "found", "area_px", "diameter_px", "circularity", "segment",
-                 "y_fit_px", "residual_px", "flags"},
+                 "y_fit_px", "residual_px", "phase", "flags"},
                 {"cor track trajectory: pixel centre at (i+0.5, j+0.5), x right, y down; t = frame / fps",
                  "segment: the free flight whose ballistic fit used this frame (-1: not used)"});
   auto seg_of = segment_of_detection(r);
@@ -39,7 +39,7 @@ void write_trajectory_csv(const TrackResult& r, const fs::path& path) {
     csv.add_row({std::to_string(d.frame), num(d.t_s), num(d.found ? d.x_px : nan), num(d.found ? d.y_px : nan),
                  d.found ? "1" : "0", num(d.found ? d.area_px : nan), num(d.found ? d.diameter_px : nan),
                  num(d.found ? d.circularity : nan), std::to_string(seg), num(fit_y),
-                 num(d.found ? d.y_px - fit_y : nan), flags_text(d.flags)});
+                 num(d.found ? d.y_px - fit_y : nan), phase_name(d.phase), flags_text(d.flags)});
   }
   csv.save(path);
 }
@@ -47,7 +47,7 @@ void write_trajectory_csv(const TrackResult& r, const fs::path& path) {
 void write_bounces_csv(const TrackResult& r, const fs::path& path) {
   CsvWriter csv({"bounce", "t_impact_s", "v_impact_mps", "v_rebound_mps", "cor", "cor_std", "v_impact_std_mps",
                  "v_rebound_std_mps", "vx_impact_mps", "vx_rebound_mps", "impact_angle_deg", "rebound_angle_deg",
-                 "contact_duration_s", "frames_before", "frames_after", "measured", "flags"},
+                 "contact_duration_s", "contact_y_px", "contact_y_std_px", "frames_before", "frames_after", "measured", "flags"},
                 {"cor track bounces: speeds are normal (vertical) components, positive, in m/s (px/s if no "
                  "scale: see summary.json); cor = v_rebound / v_impact; *_std from the fits' covariance; "
                  "scale " + r.scale.used_from + " " + num(r.scale.used_mm_per_px) + " mm/px"});
@@ -55,7 +55,7 @@ void write_bounces_csv(const TrackResult& r, const fs::path& path) {
     csv.add_row({std::to_string(b.index), num(b.t_impact_s), num(b.v_impact_mps), num(b.v_rebound_mps), num(b.cor),
                  num(b.cor_std), num(b.v_impact_std_mps), num(b.v_rebound_std_mps), num(b.vx_impact_mps),
                  num(b.vx_rebound_mps), num(b.impact_angle_deg), num(b.rebound_angle_deg),
-                 num(b.contact_duration_s), std::to_string(b.frames_before), std::to_string(b.frames_after),
+                 num(b.contact_duration_s), num(b.contact_y_px), num(b.contact_y_std_px), std::to_string(b.frames_before), std::to_string(b.frames_after),
                  b.measured ? "1" : "0", b.flags});
   csv.save(path);
 }
@@ -82,6 +82,10 @@ nlohmann::json summary_json(const TrackResult& r) {
   j["plate_y_px"] = optional_json(r.plate_y_px);
   j["contact_y_px"] = optional_json(r.analysis.contact_y_px);
   j["diameter_px"] = optional_json(r.analysis.diameter_px);
+  auto frame_json = [](const std::optional<long>& f) { return f ? nlohmann::json(*f) : nlohmann::json(); };
+  j["release_frame"] = frame_json(r.analysis.release_frame);
+  j["rest_frame"] = frame_json(r.analysis.rest_frame);
+  j["end_frame"] = frame_json(r.analysis.end_frame);
   j["scale"] = {{"used_mm_per_px", r.scale.used_mm_per_px},
                 {"used_from", r.scale.used_from},
                 {"given_mm_per_px", optional_json(r.scale.given_mm_per_px)},
@@ -195,7 +199,7 @@ void write_plot(const TrackResult& r, const fs::path& path) {
     for (const auto& b : r.bounces) {
       if (!b.measured) continue;
       if (b.index == static_cast<int>(s) + 1) t1 = std::max(t1, b.t_impact_s);  // bounce after this flight
-      if (b.index == static_cast<int>(s)) t0 = std::min(t0, b.t_impact_s + b.contact_duration_s);
+      if (b.index == static_cast<int>(s)) t0 = std::min(t0, b.t_impact_s);
     }
     std::vector<double> tx, hy;
     for (int i = 0; i <= 100; ++i) {

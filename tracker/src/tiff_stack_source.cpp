@@ -28,7 +28,8 @@ TiffStackSource::TiffStackSource(const fs::path& file) : file_(file) {
   pages_ = page_count(file);
   if (pages_ == 0) throw Error(file.string() + ": cannot read as a TIFF (no decodable page)");
   std::vector<cv::Mat> first = decode_pages(0, 1);
-  cv::Mat page = to_single_channel(first.front(), describe(0));
+  colour_ = first.front().channels() >= 3;
+  cv::Mat page = single_channel(first.front(), describe(0));
   full_scale_ = page.depth() == CV_16U ? 65535.0 : 255.0;
   const size_t page_bytes = std::max<size_t>(1, first.front().total() * first.front().elemSize());
   chunk_ = std::clamp<size_t>(kChunkBytes / page_bytes, 1, kMaxChunk);
@@ -46,7 +47,9 @@ std::vector<cv::Mat> TiffStackSource::decode_pages(size_t first, size_t count) c
   return pages;
 }
 
-cv::Mat TiffStackSource::read(size_t i) const {
+cv::Mat TiffStackSource::read(size_t i) const { return single_channel(read_native(i), describe(i)); }
+
+cv::Mat TiffStackSource::read_native(size_t i) const {
   if (i >= pages_) throw Error(describe(i) + ": no such page (the stack has " + std::to_string(pages_) + ")");
   std::lock_guard lock(mutex_);
   if (i < cached_first_ || i >= cached_first_ + cached_.size()) {
@@ -56,7 +59,7 @@ cv::Mat TiffStackSource::read(size_t i) const {
   }
   if (i - cached_first_ >= cached_.size())
     throw Error(describe(i) + ": cannot decode (the stack ends early or the page is damaged)");
-  return to_single_channel(cached_[i - cached_first_], describe(i)).clone();
+  return cached_[i - cached_first_].clone();
 }
 
 std::string TiffStackSource::describe(size_t i) const { return file_.string() + " page " + std::to_string(i); }

@@ -16,6 +16,8 @@
 #include "cor/common/error.hpp"
 #include "cor/common/image_io.hpp"
 #include "cor/common/strings.hpp"
+#include "channel.hpp"
+#include "reference.hpp"
 
 namespace cor::tracker {
 
@@ -109,177 +111,6 @@ class FramePrefetcher {
   bool stop_ = false;
 };
 
-// Per-pixel median of a stack by Batcher's odd-even merge sort applied to whole images: each
-// compare-exchange is a vectorised min/max over all pixels, some 30x faster than sorting pixel by pixel.
-// The stack's images are overwritten.
-cv::Mat per_pixel_median(std::vector<cv::Mat> stack) {
-  const size_t n = stack.size();
-  cv::Mat low;
-  for (size_t p = 1; p < n; p <<= 1)
-    for (size_t k = p; k >= 1; k >>= 1)
-      for (size_t j = k % p; j + k < n; j += 2 * k)
-        for (size_t i = 0; i < k && i + j + k < n; ++i)
-          if ((i + j) / (2 * p) == (i + j + k) / (2 * p)) {
-            cv::Mat& a = stack[i + j];
-            cv::Mat& b = stack[i + j + k];
-            cv::min(a, b, low);
-            cv::max(a, b, b);
-            std::swap(a, low);
-          }
-  return stack[n / 2];
-}
-
-// The per-pixel median of frames spread over the sequence, computed on the raw pixels in bands of rows,
-// two bands at a time in parallel. A source that reads part of a frame is read band by band, so that
-// the stack in memory is a band of each frame (under 1 MB), not the frames (25 MB for 25 frames of
-// 1152x864: first-touching that much memory costs more than the sorting); others are read whole.
-cv::Mat median_background(const FrameSource& source, int count) {
-  const size_t n = std::min<size_t>(std::max(3, count), source.size());
-  std::vector<size_t> indices;
-  for (size_t k = 0; k < n; ++k) indices.push_back(n > 1 ? k * (source.size() - 1) / (n - 1) : 0);
-  const bool by_band = source.reads_part_of_frames();
-  // The frames when they are read whole (their size and type from the first readable one); one row
-  // of the first readable frame when they are read by bands.
-  std::vector<cv::Mat> whole(by_band ? 0 : n);
-  cv::parallel_for_(cv::Range(0, static_cast<int>(whole.size())), [&](const cv::Range& range) {
-    for (int k = range.start; k < range.end; ++k) {
-      try {
-        whole[k] = source.read(indices[k]);
-      } catch (const Error&) {
-        // an unreadable frame is reported when it is tracked
-      }
-    }
-  });
-  cv::Mat first;
-  const cv::Range top_row(0, 1);
-  for (size_t k = 0; k < n && first.empty(); ++k) {
-    try {
-      if (by_band)
-        source.read_rows(indices[k], std::span(&top_row, 1), first);
-      else
-        first = whole[k];
-    } catch (const Error&) {
-    }
-  }
-  if (first.empty()) throw Error(source.description() + ": no readable frame for the median background");
-  cv::Mat median(first.size(), first.type());
-  const int rows = median.rows, band_rows = by_band ? 32 : (rows + 1) / 2;
-  const int bands = (rows + band_rows - 1) / band_rows;
-  std::atomic<bool> band_unreadable{false};
-  cv::parallel_for_(cv::Range(0, bands), [&](const cv::Range& range) {
-    cv::Mat scratch;  // one frame buffer per worker, of which only the band's rows are ever written
-    for (int b = range.start; b < range.end; ++b) {
-      const cv::Range band(b * band_rows, std::min(rows, (b + 1) * band_rows));
-      std::vector<cv::Mat> stack;
-      for (size_t k = 0; k < n; ++k) {
-        try {
-          if (by_band) source.read_rows(indices[k], std::span(&band, 1), scratch);
-          const cv::Mat* frame = by_band ? &scratch : &whole[k];
-          if (frame->size() == median.size() && frame->type() == median.type())
-            stack.push_back(frame->rowRange(band).clone());
-        } catch (const Error&) {
-        }
-      }
-      if (stack.empty())
-        band_unreadable = true;
-      else
-        per_pixel_median(std::move(stack)).copyTo(median.rowRange(band));
-    }
-  });
-  if (band_unreadable) throw Error(source.description() + ": no readable frame for part of the median background");
-  return median;
-}
-
-// Each row replaced by its median (in place; 8-bit rows by their histograms): a reference for a back-lit
-// view whose particle never leaves its place by more than its size but covers less than half of each row
-// (the plate's rows stay as they are). The median is one of the row's values, so the type is kept.
-void replace_rows_by_medians(cv::Mat& frame) {
-  const size_t middle = static_cast<size_t>(frame.cols) / 2;
-  cv::Mat row;
-  for (int y = 0; y < frame.rows; ++y) {
-    if (frame.type() == CV_8U) {
-      std::array<int, 256> counts{};
-      uchar* pixels = frame.ptr<uchar>(y);
-      for (int x = 0; x < frame.cols; ++x) ++counts[pixels[x]];
-      size_t below = 0;
-      int level = 0;
-      while (below + static_cast<size_t>(counts[level]) <= middle) below += static_cast<size_t>(counts[level++]);
-      std::fill(pixels, pixels + frame.cols, static_cast<uchar>(level));
-    } else {
-      frame.row(y).convertTo(row, CV_32F);
-      auto* values = row.ptr<float>();
-      std::nth_element(values, values + middle, values + frame.cols);
-      frame.row(y).setTo(values[middle]);
-    }
-  }
-}
-
-cv::Mat row_median_reference(const cv::Mat& frame) {
-  cv::Mat out = frame.clone();
-  replace_rows_by_medians(out);
-  return out;
-}
-
-// `quick`: only particles that the whole-frame search sees at low resolution (DetectOptions).
-std::optional<Detection> find_particle(const cv::Mat& reference, const cv::Mat& frame, const DetectOptions& options,
-                                       double full_scale, bool quick = false) {
-  DetectOptions probe = options;
-  probe.mode = DetectionMode::subtract_then_threshold;
-  probe.full_resolution_fallback = !quick;
-  Detection d = Detector(reference, probe, full_scale).detect(frame);
-  return d.found ? std::optional(d) : std::nullopt;
-}
-
-// The first frame is the reference only if it is blank: a particle in it (compared with the median of
-// the sequence) would leave a ghost in every difference. The median is the reference unless the
-// particle moves less than its size, so that the median still holds it; then the first frame's
-// row medians are.
-// Memory touched for the first time is dear on virtual machines (~4 ms per MB here), so the check's
-// reference reuses the first frame's buffer.
-cv::Mat automatic_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
-  const double full_scale = source.full_scale();
-  cv::Mat first = source.read(0);
-  if (source.size() < 5) return first;
-  const cv::Mat median = median_background(source, options.median_frames);
-  if (median.size() != first.size() || median.type() != first.type()) return first;
-  const std::optional<Detection> in_first = find_particle(median, first, options.detect, full_scale);
-  if (!in_first) return first;
-  // A particle that moves less than its size stays in the median: it is looked for there against the
-  // median's own row medians (built in the first frame's memory), by the quick search unless what the
-  // first frame showed of it is small.
-  cv::Mat check_reference = std::move(first);
-  median.copyTo(check_reference);  // same size and type: no new memory
-  replace_rows_by_medians(check_reference);
-  const bool quick = in_first->diameter_px >= 16;  // four 4x4 blocks across: the block search sees it
-  if (!find_particle(check_reference, median, options.detect, full_scale, quick)) {
-    warnings.push_back("the first frame shows the particle: the reference is the per-pixel median of " +
-                       std::to_string(std::min<size_t>(options.median_frames, source.size())) + " frames");
-    return median;
-  }
-  warnings.push_back("the particle is in every frame and moves less than its size: the reference is the first "
-                     "frame with each row replaced by its median (give --background FILE for a better one)");
-  return row_median_reference(source.read(0));
-}
-
-cv::Mat build_background(const FrameSource& source, const TrackOptions& options, std::vector<std::string>& warnings) {
-  switch (options.background) {
-    case BackgroundKind::automatic:
-      return automatic_background(source, options, warnings);
-    case BackgroundKind::first_frame:
-      return source.read(0);
-    case BackgroundKind::median:
-      return median_background(source, options.median_frames);
-    case BackgroundKind::row_median:
-      return row_median_reference(source.read(0));
-    case BackgroundKind::file: {
-      cv::Mat image = image_io::read(options.background_file, cv::IMREAD_ANYDEPTH | cv::IMREAD_ANYCOLOR);
-      image = to_single_channel(image, options.background_file.string());
-      return to_float_grey(image, image.depth() == CV_16U ? 65535.0 : 255.0);
-    }
-  }
-  throw Error("internal: unknown background kind");
-}
-
 // The window to search in the next frame: around the position extrapolated from the last two
 // detections, wide enough for a reversal at a bounce; after a single detection, around it, two
 // diameters wider on each side (a drop moves far less than that between frames).
@@ -339,6 +170,14 @@ void gravity_scale(const TrajectoryAnalysis& analysis, double g, ScaleEstimate& 
     weight.push_back(1 / (a_std * a_std));
     drag_term.push_back(v_abs_v);
   }
+  // Short flights (a low frame rate) have no acceleration of their own: the bounce fits' shared ones.
+  if (accel.empty())
+    for (const auto& b : analysis.bounces)
+      if (b.measured && b.accel_shared && b.accel_px_s2 > 0 && b.accel_std_px_s2 > 0) {
+        accel.push_back(b.accel_px_s2);
+        weight.push_back(1 / (b.accel_std_px_s2 * b.accel_std_px_s2));
+        drag_term.push_back(0);
+      }
   if (accel.empty()) return;
   const bool both_directions = *std::min_element(drag_term.begin(), drag_term.end()) < 0 &&
                                *std::max_element(drag_term.begin(), drag_term.end()) > 0;
@@ -422,6 +261,8 @@ Bounce to_si(const BounceMeasurement& m, double mm_per_px) {
   b.rebound_angle_deg = m.measured ? std::atan2(std::abs(m.vx_rebound_px_s), m.v_rebound_px_s) * 180 / M_PI : nan;
   b.frames_before = m.frames_before;
   b.frames_after = m.frames_after;
+  b.contact_y_px = m.measured ? m.contact_y_px : nan;
+  b.contact_y_std_px = m.measured ? m.contact_y_std_px : nan;
   return b;
 }
 
@@ -605,6 +446,17 @@ nlohmann::json settings_json(const TrackOptions& o, double fps) {
           {"gravity_mps2", o.gravity_mps2},
           {"min_fit_points", o.min_fit_points},
           {"search_window", o.search_window}};
+}
+
+TrackResult track(FrameSource& source, const TrackOptions& options) {
+  const ChannelChoice channel = options.colour_channel ? choose_channel(source, options.median_frames) : ChannelChoice{};
+  source.set_channel_mix(channel.mix);
+  TrackResult r = track(static_cast<const FrameSource&>(source), options);
+  if (source.colour()) {
+    r.settings["channel"] = channel.mix.describe();
+    r.warnings.insert(r.warnings.begin(), "colour frames, tracked in " + channel.reason);
+  }
+  return r;
 }
 
 TrackResult track(const FrameSource& source, const TrackOptions& options) {

@@ -82,7 +82,8 @@ struct VideoSource::Decoder {
     while (next <= i) {
       cv::Mat decoded;
       if (!capture->read(decoded)) throw Error(what + ": cannot be decoded (the video ends early or is damaged)");
-      remember(next++, to_single_channel(decoded, what));
+      if (decoded.empty()) throw Error(what + ": cannot be decoded (the video ends early or is damaged)");
+      remember(next++, std::move(decoded));
     }
     return recent.back().second.clone();
   }
@@ -103,15 +104,19 @@ VideoSource::VideoSource(const fs::path& file) : file_(file), decoder_(std::make
     decoder_->reopen();
   }
   if (frames_ == 0) throw Error(file.string() + ": the video has no frames");
-  read(0);  // a file the backend opens but cannot decode is refused here, not frame by frame later
+  colour_ = read_native(0).channels() >= 3;  // a file the backend opens but cannot decode is refused here
 }
 
 VideoSource::~VideoSource() = default;
 
-cv::Mat VideoSource::read(size_t i) const {
+cv::Mat VideoSource::read_native(size_t i) const {
   if (i >= frames_) throw Error(describe(i) + ": no such frame (the video has " + std::to_string(frames_) + ")");
   std::lock_guard lock(mutex_);
   return decoder_->read(i, describe(i));
+}
+
+cv::Mat VideoSource::read(size_t i) const {
+  return single_channel(read_native(i), describe(i));
 }
 
 std::string VideoSource::describe(size_t i) const { return file_.string() + " frame " + std::to_string(i); }

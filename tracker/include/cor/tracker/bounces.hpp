@@ -25,6 +25,10 @@ struct BounceMeasurement {
   double v_impact_px_s = 0, v_rebound_px_s = 0, v_impact_std_px_s = 0, v_rebound_std_px_s = 0;
   double vx_impact_px_s = 0, vx_rebound_px_s = 0;
   double cor = 0, cor_std = 0;
+  double contact_y_px = 0, contact_y_std_px = 0;  // the centre's height at contact, image y
+  double accel_px_s2 = 0, accel_std_px_s2 = 0;    // the bounce fit's (falling flight's) acceleration
+  bool accel_shared = false;                      // one acceleration fitted for both flights
+  double fit_sigma_px = 0;                        // residual standard deviation of the bounce fit
   int frames_before = 0, frames_after = 0;
   int segment_before = -1, segment_after = -1;
 };
@@ -38,8 +42,11 @@ struct AnalysisOptions {
 struct TrajectoryAnalysis {
   std::vector<Segment> segments;
   std::vector<BounceMeasurement> bounces;
-  std::optional<double> contact_y_px;  // centre height at contact, image y
+  std::optional<double> contact_y_px;  // centre height at the first measured contact, image y
   std::optional<double> diameter_px;   // median over clean frames
+  std::optional<long> release_frame;   // the last frame held at rest before the release
+  std::optional<long> rest_frame;      // the first frame at rest after the motion
+  std::optional<long> end_frame;       // the last frame of the motion
   std::vector<std::string> warnings;
 };
 

@@ -85,6 +85,8 @@ class VideoSource : public FrameSource {
   size_t size() const override { return frames_; }
   long frame_number(size_t i) const override { return static_cast<long>(i); }
   cv::Mat read(size_t i) const override;
+  cv::Mat read_native(size_t i) const override;
+  bool colour() const override { return colour_; }
   bool random_access() const override { return false; }
   double full_scale() const override { return 255.0; }
   std::optional<double> fps() const override { return fps_; }
@@ -98,6 +100,7 @@ class VideoSource : public FrameSource {
   size_t frames_ = 0;
   std::optional<double> fps_;
   std::string backend_;
+  bool colour_ = false;
   mutable std::mutex mutex_;  // guards decoder_: VideoCapture is neither thread-safe nor random access
   std::unique_ptr<Decoder> decoder_;
 };
@@ -110,6 +113,8 @@ class TiffStackSource : public FrameSource {
   size_t size() const override { return pages_; }
   long frame_number(size_t i) const override { return static_cast<long>(i); }
   cv::Mat read(size_t i) const override;
+  cv::Mat read_native(size_t i) const override;
+  bool colour() const override { return colour_; }
   bool random_access() const override { return false; }  // its chunk cache holds one run of pages
   double full_scale() const override { return full_scale_; }
   std::string describe(size_t i) const override;
@@ -122,6 +127,7 @@ class TiffStackSource : public FrameSource {
   size_t pages_ = 0;
   size_t chunk_ = 1;
   double full_scale_ = 255;
+  bool colour_ = false;
   mutable std::mutex mutex_;  // guards the chunk cache
   mutable size_t cached_first_ = 0;
   mutable std::vector<cv::Mat> cached_;

@@ -20,8 +20,20 @@ enum DetectionFlag : unsigned {
   kUnreadable = 1u << 4,
   kFitOutlier = 1u << 5,
   kInContact = 1u << 6,
+  kInconsistent = 1u << 7,  // unlike the particle of the track: another size, or a jump no flight makes
 };
 std::string flags_text(unsigned flags);  // "touches_plate|second_particle", "" when clean
+
+// What the particle is doing in a frame, from the whole trajectory (bounces.hpp).
+enum class Phase {
+  none,       // not seen, or before anything moves
+  held,       // at rest before the release (held by a releaser, tweezers, a hand)
+  flight,     // free flight
+  contact,    // at a bounce
+  rest,       // at rest after the motion
+  after_end,  // after the motion ended (at rest, rolled or carried out of view, picked up, lost)
+};
+const char* phase_name(Phase phase);
 
 struct Detection {
   long frame = 0;
@@ -35,7 +47,12 @@ struct Detection {
   double threshold = 0;        // grey levels actually used
   unsigned flags = 0;
   bool cut_by_window = false;  // the blob reaches the search window's edge: search again, wider
-  bool usable() const { return found && (flags & (kTouchesPlate | kTouchesBorder | kUnreadable)) == 0; }
+  Phase phase = Phase::none;
+  // A free-flight position: seen cleanly, consistent with the track, not held, at rest or after the end.
+  bool usable() const {
+    return found && (flags & (kTouchesPlate | kTouchesBorder | kUnreadable | kInconsistent)) == 0 &&
+           phase != Phase::held && phase != Phase::rest && phase != Phase::after_end;
+  }
 };
 
 enum class DetectionMode {

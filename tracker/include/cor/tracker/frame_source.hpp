@@ -12,6 +12,17 @@
 
 namespace cor::tracker {
 
+// How a colour frame becomes the one channel that the tracker works on: its luminance (grey), or its
+// colour projected on a direction in which the particle stands out from the background while the
+// shadows do not (a shadow scales the background's colour; a coloured particle changes it). Chosen per
+// recording by choose_channel() (scene.hpp); monochrome sources ignore it.
+struct ChannelMix {
+  bool grey = true;
+  cv::Vec3f weights{0, 0, 0};  // B, G, R weights of the projection when not grey
+  float offset = 0;            // added, so that the background sits well inside 0..255
+  std::string describe() const;
+};
+
 class FrameSource {
  public:
   virtual ~FrameSource() = default;
@@ -38,6 +49,24 @@ class FrameSource {
   virtual std::string description() const = 0;
   // What the file says about the recording (camera, shutter, bit depth...), for provenance.
   virtual std::vector<std::pair<std::string, std::string>> metadata() const { return {}; }
+
+  // Whether frames are decoded in colour (then read() applies the channel mix).
+  virtual bool colour() const { return false; }
+  // Frame i as decoded, before the channel mix (three channels for a colour source).
+  virtual cv::Mat read_native(size_t i) const { return read(i); }
+  void set_channel_mix(const ChannelMix& mix) {
+    mix_ = mix;
+    channel_mix_changed();
+  }
+  const ChannelMix& channel_mix() const { return mix_; }
+
+ protected:
+  // The one channel of a decoded frame: the frame itself when it has one, else through the mix.
+  cv::Mat single_channel(const cv::Mat& decoded, const std::string& what) const;
+  virtual void channel_mix_changed() {}  // sources that cache converted frames drop them
+
+ private:
+  ChannelMix mix_;
 };
 
 // A folder of PNG, BMP, TIFF (8/16-bit), JPEG frames, ordered by the last number in the file name.
@@ -47,6 +76,8 @@ class FolderSource : public FrameSource {
   size_t size() const override { return files_.size(); }
   long frame_number(size_t i) const override { return numbers_[i]; }
   cv::Mat read(size_t i) const override;
+  cv::Mat read_native(size_t i) const override;
+  bool colour() const override { return colour_; }
   bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const override;
   bool reads_part_of_frames() const override { return grey_bmp_; }
   double full_scale() const override { return full_scale_; }
@@ -59,10 +90,11 @@ class FolderSource : public FrameSource {
   std::vector<long> numbers_;
   double full_scale_ = 255;
   bool grey_bmp_ = false;  // the first frame is an 8-bit grey BMP, which is read row by row
+  bool colour_ = false;    // the first frame has colour channels
 };
 
-// Converts a decoded frame to single-channel (colour frames are averaged to grey).
-cv::Mat to_single_channel(const cv::Mat& decoded, const std::string& what);
+// Converts a decoded frame to single-channel: colour frames to grey, or through `mix`.
+cv::Mat to_single_channel(const cv::Mat& decoded, const std::string& what, const ChannelMix& mix = {});
 
 // Opens what `path` is: a folder of frames; a Photron .cih/.cihx header (or its .mraw); a .tif/.tiff
 // file as a stack of pages; any other file as a video. Throws cor::Error naming the path.

@@ -23,6 +23,7 @@ struct TrackOptions {
   std::optional<double> fps;  // required unless the source knows it
   BackgroundKind background = BackgroundKind::automatic;
   int median_frames = 25;
+  bool colour_channel = true;  // colour frames: the channel chosen by the particle's colour (else grey)
   std::filesystem::path background_file;
   DetectOptions detect;
   VelocityMethod velocity = VelocityMethod::ballistic_fit;
@@ -58,6 +59,7 @@ struct Bounce {
   double cor = 0, cor_std = 0;
   double vx_impact_mps = 0, vx_rebound_mps = 0, impact_angle_deg = 0, rebound_angle_deg = 0;
   int frames_before = 0, frames_after = 0;
+  double contact_y_px = 0, contact_y_std_px = 0;  // the centre's image row at contact, from the bounce fit
 };
 
 struct TrackResult {
@@ -75,6 +77,8 @@ struct TrackResult {
   double wall_s = 0;
 };
 
+// A source given as non-const has its channel mix chosen first (colour recordings: choose_channel).
+TrackResult track(FrameSource& source, const TrackOptions& options);
 TrackResult track(const FrameSource& source, const TrackOptions& options);
 
 // Every setting that changes a result, as recorded in summary.json.

@@ -1,0 +1,123 @@
+#include "bounce_fit.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+
+namespace cor::tracker {
+namespace {
+
+struct Linear {
+  Eigen::VectorXd beta;  // y_c, v_in, v_out, then a_in, a_out (separate) or a (shared)
+  double ssr = 0;
+};
+
+int linear_count(BounceAccel accel) { return accel == BounceAccel::separate ? 5 : accel == BounceAccel::shared ? 4 : 3; }
+
+// Least squares of the linear parameters for a given contact time.
+Linear solve_at(double t_c, const std::vector<FitPoint>& before, const std::vector<FitPoint>& after,
+                BounceAccel accel, double fixed_accel) {
+  const int k = linear_count(accel);
+  const size_t n = before.size() + after.size();
+  Eigen::MatrixXd X = Eigen::MatrixXd::Zero(static_cast<long>(n), k);
+  Eigen::VectorXd y(static_cast<long>(n));
+  long r = 0;
+  for (int side = 0; side < 2; ++side)
+    for (const FitPoint& p : side == 0 ? before : after) {
+      const double tau = p.t - t_c;
+      X(r, 0) = 1;
+      X(r, side == 0 ? 1 : 2) = side == 0 ? tau : -tau;
+      if (accel == BounceAccel::separate) X(r, 3 + side) = 0.5 * tau * tau;
+      if (accel == BounceAccel::shared) X(r, 3) = 0.5 * tau * tau;
+      y[r] = p.y - (accel == BounceAccel::fixed ? 0.5 * fixed_accel * tau * tau : 0.0);
+      ++r;
+    }
+  Linear out;
+  out.beta = X.colPivHouseholderQr().solve(y);
+  out.ssr = (y - X * out.beta).squaredNorm();
+  return out;
+}
+
+// Student's t quantile at 84.13% (one normal sigma) for small degrees of freedom.
+double one_sigma_t(int dof) {
+  static const double table[] = {0, 1.837, 1.321, 1.197, 1.142, 1.111, 1.091, 1.077, 1.067, 1.059, 1.053};
+  if (dof <= 0) return 1.837;
+  if (dof <= 10) return table[dof];
+  return 1 + 0.53 / dof;
+}
+}  // namespace
+
+std::optional<BounceFit> fit_bounce(const std::vector<FitPoint>& before, const std::vector<FitPoint>& after,
+                                    BounceAccel accel, double fixed_accel) {
+  const int k = linear_count(accel);
+  const int n = static_cast<int>(before.size() + after.size());
+  if (before.size() < 2 || after.size() < 2 || n < k + 3) return std::nullopt;
+  double lo = -1e300, hi = 1e300;
+  for (const auto& p : before) lo = std::max(lo, p.t);
+  for (const auto& p : after) hi = std::min(hi, p.t);
+  if (!(hi > lo)) return std::nullopt;
+  auto ssr = [&](double t) { return solve_at(t, before, after, accel, fixed_accel).ssr; };
+  // A coarse look over the gap, then golden sections around the best point.
+  const int grid = 16;
+  double best_t = lo, best = ssr(lo);
+  for (int g = 1; g <= grid; ++g) {
+    const double t = lo + (hi - lo) * g / grid, s = ssr(t);
+    if (s < best) best = s, best_t = t;
+  }
+  double a = std::max(lo, best_t - (hi - lo) / grid), b = std::min(hi, best_t + (hi - lo) / grid);
+  const double phi = 0.5 * (std::sqrt(5.0) - 1);
+  double c = b - phi * (b - a), d = a + phi * (b - a), fc = ssr(c), fd = ssr(d);
+  for (int it = 0; it < 60 && b - a > 1e-12 * std::max(1.0, std::abs(a)); ++it) {
+    if (fc < fd) {
+      b = d, d = c, fd = fc, c = b - phi * (b - a), fc = ssr(c);
+    } else {
+      a = c, c = d, fc = fd, d = a + phi * (b - a), fd = ssr(d);
+    }
+  }
+  const double t_c = 0.5 * (a + b);
+  const Linear lin = solve_at(t_c, before, after, accel, fixed_accel);
+
+  BounceFit f;
+  f.t_c = t_c;
+  f.y_c = lin.beta[0], f.v_in = lin.beta[1], f.v_out = lin.beta[2];
+  f.a_in = accel == BounceAccel::fixed ? fixed_accel : lin.beta[3];
+  f.a_out = accel == BounceAccel::separate ? lin.beta[4] : f.a_in;
+  f.points = n;
+  f.parameters = k + 1;
+  const int dof = n - f.parameters;
+  f.sigma_px = std::sqrt(lin.ssr / dof);
+  // The Jacobian of all parameters (t_c first) at the optimum: the covariance carries the contact
+  // time's uncertainty into v_in and v_out.
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(n, k + 1);
+  long r = 0;
+  for (int side = 0; side < 2; ++side)
+    for (const FitPoint& p : side == 0 ? before : after) {
+      const double tau = p.t - t_c;
+      const double slope = side == 0 ? f.v_in + f.a_in * tau : -f.v_out + f.a_out * tau;
+      J(r, 0) = -slope;
+      J(r, 1) = 1;
+      J(r, side == 0 ? 2 : 3) = side == 0 ? tau : -tau;
+      if (accel == BounceAccel::separate) J(r, 4 + side) = 0.5 * tau * tau;
+      if (accel == BounceAccel::shared) J(r, 4) = 0.5 * tau * tau;
+      ++r;
+    }
+  // Floor on the noise: a perfect fit (rendered frames) still has quantisation of a hundredth of a pixel.
+  const double sigma = std::max(f.sigma_px, 0.01) * one_sigma_t(dof);
+  const Eigen::MatrixXd JtJ = J.transpose() * J;
+  const Eigen::MatrixXd cov = sigma * sigma * JtJ.completeOrthogonalDecomposition().pseudoInverse();
+  f.t_c_std = std::sqrt(std::max(0.0, cov(0, 0)));
+  f.y_c_std = std::sqrt(std::max(0.0, cov(1, 1)));
+  f.v_in_std = std::sqrt(std::max(0.0, cov(2, 2)));
+  f.v_out_std = std::sqrt(std::max(0.0, cov(3, 3)));
+  if (accel != BounceAccel::fixed) f.a_in_std = std::sqrt(std::max(0.0, cov(4, 4)));
+  if (f.v_in > 0 && f.v_out > 0) {
+    f.cor = f.v_out / f.v_in;
+    Eigen::VectorXd g = Eigen::VectorXd::Zero(k + 1);
+    g[2] = -f.cor / f.v_in;
+    g[3] = 1 / f.v_in;
+    f.cor_std = std::sqrt(std::max(0.0, g.dot(cov * g)));
+  }
+  return f;
+}
+
+}  // namespace cor::tracker
