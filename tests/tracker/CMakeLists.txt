@@ -8,3 +8,5 @@ if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_sources.cpp)
   cor_add_test(test_tracker_sources SOURCES test_sources.cpp LIBS tracker opencv_imgcodecs opencv_videoio)
 endif()
 cor_add_test(test_tracker_batch SOURCES test_batch.cpp LIBS tracker)
+# Real recordings from ../shared (skipped when absent, failing under CI=true).
+cor_add_test(test_tracker_real SOURCES test_real_footage.cpp LIBS tracker)

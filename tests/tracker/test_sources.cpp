@@ -16,6 +16,7 @@
 #include "cor/common/csv.hpp"
 #include "cor/common/error.hpp"
 #include "cor/tracker/camera_sources.hpp"
+#include "shared_data.hpp"
 #include "temp_path.hpp"
 
 namespace fs = std::filesystem;
@@ -454,7 +455,7 @@ const fs::path kRealClip = fs::path(COR_SOURCE_DIR) / ".." / "shared" / "data" /
 }
 
 TEST(RealClip, ReadsAllFifteenFramesAtThirtyThousandFps) {
-  if (!fs::exists(kRealClip)) GTEST_SKIP() << kRealClip << " is not here";
+  COR_REQUIRE_SHARED_FILE(kRealClip);
   auto src = open_source(kRealClip);
   auto& mraw = dynamic_cast<MrawSource&>(*src);
   ASSERT_EQ(src->size(), 15u);
@@ -537,7 +538,7 @@ TrackRun run_cor_track(const fs::path& source, const fs::path& out, const std::s
 // The ball falls through the 15 frames without reaching the plate: no COR (exit status 1, "never
 // bounces"), but the trajectory and summary are written, and the centre follows one parabola.
 TEST(RealClip, CorTrackFollowsTheBallWithSubPixelScatter) {
-  if (!fs::exists(kRealClip)) GTEST_SKIP() << kRealClip << " is not here";
+  COR_REQUIRE_SHARED_FILE(kRealClip);
   const fs::path out = fresh_dir("real_track");
   auto src = open_source(kRealClip);
   const fs::path ref = write_row_median_reference(*src, out / "reference.png");
@@ -557,7 +558,7 @@ TEST(RealClip, CorTrackFollowsTheBallWithSubPixelScatter) {
 // contain the ball (it moves 37 px, less than its diameter): 9.4 px RMS from fragments. The automatic
 // reference now detects that case and uses a row-median reference (track.cpp), as the test above does.
 TEST(RealClip, CorTrackWithTheAutomaticReference) {
-  if (!fs::exists(kRealClip)) GTEST_SKIP() << kRealClip << " is not here";
+  COR_REQUIRE_SHARED_FILE(kRealClip);
   const fs::path out = fresh_dir("real_track_auto");
   TrackRun run = run_cor_track(kRealClip, out, "");
   EXPECT_EQ(run.tracked, 15u) << run.log;

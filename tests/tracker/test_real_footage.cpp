@@ -1,0 +1,82 @@
+// Real footage from ../shared/data/real (never copied into the repository): `cor track` as a new user
+// runs it, with no option beyond the defaults.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "cor/common/csv.hpp"
+#include "shared_data.hpp"
+#include "temp_path.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+struct CorRun {
+  int status = 0;
+  std::string log;
+};
+
+CorRun run_cor_track(const fs::path& source, const fs::path& out, const std::string& options) {
+  const std::string command = std::string("\"") + COR_EXE + "\" track \"" + source.string() + "\" --out \"" +
+                              out.string() + "\" --quiet " + options + " > \"" + (out / "log.txt").string() + "\" 2>&1";
+  CorRun run;
+  run.status = std::system(command.c_str());
+  std::ifstream in(out / "log.txt");
+  std::stringstream text;
+  text << in.rdbuf();
+  run.log = text.str();
+  return run;
+}
+}  // namespace
+
+// RedBall.mp4: a phone recording (29.97 fps, 1080x1920, colour) of a red ball dropped at about frame 1
+// that bounces five times on a table seen from above, comes toward the camera, casts strong shadows on
+// the wall and the table, rolls out of view at the right, and a hand comes into view at the end. The
+// reference is shared/data/real/SOURCE.md and the issue: an independent colour-segmentation analysis of
+// the same frames gives the COR of bounces 2 and 3 as about 0.71 and 0.73. The tolerance, 0.03, is that
+// analysis's own spread (its two values differ by 0.02 for nearly equal bounces) plus what the phone's
+// rolling shutter and the ball's motion in depth, which neither analysis models, can bias at 8-13 frames
+// per flight.
+TEST(RealFootage, RedBallPhoneRecordingGivesTheBouncesOfAnIndependentAnalysis) {
+  const fs::path video = cor::test::shared_file("data/real/RedBall.mp4");
+  COR_REQUIRE_SHARED_FILE(video);
+  const fs::path out = cor::test::fresh_dir("redball");
+  const CorRun run = run_cor_track(video, out, "");
+  ASSERT_EQ(run.status, 0) << run.log;
+
+  const auto bounces = cor::read_csv(out / "bounces.csv");
+  ASSERT_GE(bounces.size(), 5u) << run.log;
+  const size_t cor = bounces.column("cor"), cor_std = bounces.column("cor_std"), measured = bounces.column("measured");
+  int measured_of_first_five = 0;
+  for (size_t b = 0; b < 5; ++b) measured_of_first_five += bounces.field(b, measured) == "1";
+  EXPECT_GE(measured_of_first_five, 4) << run.log;
+  ASSERT_EQ(bounces.field(1, measured), "1") << run.log;
+  ASSERT_EQ(bounces.field(2, measured), "1") << run.log;
+  EXPECT_NEAR(bounces.number(1, cor), 0.71, 0.03) << run.log;
+  EXPECT_NEAR(bounces.number(2, cor), 0.73, 0.03) << run.log;
+  for (size_t b : {1u, 2u}) {
+    const double s = bounces.number(b, cor_std);
+    EXPECT_GT(s, 0) << run.log;
+    EXPECT_LT(s, 0.05) << run.log;  // a useful measurement, yet no claim finer than the frames allow
+  }
+
+  // The ball rolls out of view and a hand comes in: the last frames are after the end of the motion,
+  // and nothing there is measured as a bounce.
+  const auto trajectory = cor::read_csv(out / "trajectory.csv");
+  const size_t phase = trajectory.column("phase");
+  EXPECT_EQ(trajectory.field(trajectory.size() - 1, phase), "after_end") << run.log;
+  EXPECT_EQ(trajectory.field(10, phase), "flight") << run.log;
+  const size_t t_impact = bounces.column("t_impact_s");
+  std::ifstream summary_file(out / "summary.json");
+  const auto summary = nlohmann::json::parse(summary_file);
+  ASSERT_TRUE(summary["end_frame"].is_number()) << run.log;
+  const double end_t = summary["end_frame"].get<double>() / summary["fps"].get<double>();
+  for (size_t b = 0; b < bounces.size(); ++b) EXPECT_LE(bounces.number(b, t_impact), end_t + 1e-9) << run.log;
+  // Colour frames: the ball's colour, not the grey levels in which its shadows are as dark as it.
+  EXPECT_EQ(summary["settings"]["channel"].get<std::string>().rfind("colour", 0), 0u) << run.log;
+}
