@@ -449,6 +449,7 @@ nlohmann::json settings_json(const TrackOptions& o, double fps) {
 }
 
 TrackResult track(FrameSource& source, const TrackOptions& options) {
+  source.preload(options.progress);  // a video decoded once, in order, instead of once per pass and seek
   const ChannelChoice channel = options.colour_channel ? choose_channel(source, options.median_frames) : ChannelChoice{};
   source.set_channel_mix(channel.mix);
   TrackResult r = track(static_cast<const FrameSource&>(source), options);

@@ -86,9 +86,14 @@ class VideoSource : public FrameSource {
   long frame_number(size_t i) const override { return static_cast<long>(i); }
   cv::Mat read(size_t i) const override;
   cv::Mat read_native(size_t i) const override;
+  bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const override;
+  bool reads_part_of_frames() const override { return preloaded_; }
   bool colour() const override { return colour_; }
-  bool random_access() const override { return false; }
+  bool random_access() const override { return preloaded_; }
   double full_scale() const override { return 255.0; }
+  void preload(const std::function<void(size_t, size_t)>& progress) override;
+  // The memory the decoded frames may take (bytes); a longer recording is decoded as it is read.
+  static constexpr size_t kPreloadBudgetBytes = size_t{3} << 30;
   std::optional<double> fps() const override { return fps_; }
   std::string describe(size_t i) const override;
   std::string description() const override { return "video " + file_.string(); }
@@ -101,6 +106,9 @@ class VideoSource : public FrameSource {
   std::optional<double> fps_;
   std::string backend_;
   bool colour_ = false;
+  bool preloaded_ = false;
+  std::vector<cv::Mat> frames_in_memory_;  // every frame as decoded, once preloaded
+  std::shared_ptr<class HugePageArena> arena_;  // their memory
   mutable std::mutex mutex_;  // guards decoder_: VideoCapture is neither thread-safe nor random access
   std::unique_ptr<Decoder> decoder_;
 };

@@ -2,6 +2,7 @@
 // Where frames come from. A source is random-access: frame i of size() has a frame number (from the file
 // name, so that a missing file is a gap in time) and decodes to a single-channel 8- or 16-bit image.
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <opencv2/core.hpp>
@@ -54,6 +55,9 @@ class FrameSource {
   virtual bool colour() const { return false; }
   // Frame i as decoded, before the channel mix (three channels for a colour source).
   virtual cv::Mat read_native(size_t i) const { return read(i); }
+  // Streams (video) decode every frame once, in order, into memory when the recording fits a budget,
+  // after which they are read in any order at no decoding cost. `progress(done, total)` may be empty.
+  virtual void preload(const std::function<void(size_t, size_t)>& progress) { (void)progress; }
   void set_channel_mix(const ChannelMix& mix) {
     mix_ = mix;
     channel_mix_changed();
