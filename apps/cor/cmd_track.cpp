@@ -1,6 +1,8 @@
 // cor track SOURCE: COR of every bounce in a drop-test recording.
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <limits>
+#include <opencv2/core.hpp>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
@@ -16,8 +18,51 @@ struct TrackArgs {
   cor::tracker::TrackOptions options;
   double fps = 0, mm_per_px = 0, diameter_mm = 0, plate_y = -1;
   std::string threshold = "otsu", background = "auto", mode = "subtract", scale_from = "auto", accel = "free";
+  std::string roi, frames, channel = "auto", calibration;
+  double k1 = 0;
   bool no_window = false, quiet = false;
 };
+
+// A number given as text on the command line; the error names the flag and the text.
+double number_of(const std::string& text, const std::string& option) {
+  size_t used = 0;
+  double value = 0;
+  try {
+    value = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != text.size() || !std::isfinite(value))
+    throw cor::UsageError(option + " '" + text + "': not a number");
+  return value;
+}
+
+// "X,Y,W,H" in pixels.
+cv::Rect parse_roi(const std::string& text) {
+  std::vector<int> v;
+  size_t start = 0;
+  while (start <= text.size()) {
+    const size_t comma = std::min(text.find(',', start), text.size());
+    const double x = number_of(text.substr(start, comma - start), "--roi");
+    if (x != std::floor(x)) throw cor::UsageError("--roi '" + text + "': whole pixels expected");
+    v.push_back(static_cast<int>(x));
+    start = comma + 1;
+  }
+  if (v.size() != 4 || v[2] <= 0 || v[3] <= 0 || v[0] < 0 || v[1] < 0)
+    throw cor::UsageError("--roi '" + text + "': expected X,Y,W,H with X, Y >= 0 and W, H > 0");
+  return {v[0], v[1], v[2], v[3]};
+}
+
+// "A:B" (frame indices, B excluded; either may be left out).
+std::pair<size_t, size_t> parse_frames(const std::string& text) {
+  const size_t colon = text.find(':');
+  if (colon == std::string::npos) throw cor::UsageError("--frames '" + text + "': expected A:B (B excluded)");
+  const std::string a = text.substr(0, colon), b = text.substr(colon + 1);
+  const double first = a.empty() ? 0 : number_of(a, "--frames"), end = b.empty() ? 1e18 : number_of(b, "--frames");
+  if (first < 0 || end <= first || first != std::floor(first) || (end < 1e18 && end != std::floor(end)))
+    throw cor::UsageError("--frames '" + text + "': expected whole frame indices A < B");
+  return {static_cast<size_t>(first), end >= 1e18 ? std::numeric_limits<size_t>::max() : static_cast<size_t>(end)};
+}
 
 template <typename T>
 T pick(const std::string& value, const std::string& option, std::initializer_list<std::pair<const char*, T>> choices) {
@@ -36,10 +81,19 @@ cor::tracker::TrackOptions resolve(TrackArgs& a) {
   if (a.mm_per_px > 0) o.mm_per_px = a.mm_per_px;
   if (a.diameter_mm > 0) o.diameter_mm = a.diameter_mm;
   if (a.plate_y >= 0) o.detect.plate_y_px = a.plate_y;
-  if (a.threshold != "otsu") o.detect.threshold = std::stod(a.threshold);
+  if (a.threshold != "otsu") o.detect.threshold = number_of(a.threshold, "--threshold");
+  if (!a.roi.empty()) o.detect.roi = parse_roi(a.roi);
+  if (!a.frames.empty()) o.frames = parse_frames(a.frames);
+  o.colour_channel = pick<bool>(a.channel, "--channel", {{"auto", true}, {"grey", false}});
+  o.lens.k1 = a.k1;
+  o.lens.calibration_file = a.calibration;
   if (a.background.rfind("median", 0) == 0) {
     o.background = BackgroundKind::median;
-    if (a.background.size() > 7 && a.background[6] == ':') o.median_frames = std::stoi(a.background.substr(7));
+    if (a.background.size() > 7 && a.background[6] == ':') {
+      const double n = number_of(a.background.substr(7), "--background median:N");
+      if (n < 3 || n != std::floor(n) || n > 1000) throw cor::UsageError("--background median:N: N must be a whole number in 3..1000");
+      o.median_frames = static_cast<int>(n);
+    }
   } else if (a.background == "first") {
     o.background = BackgroundKind::first_frame;
   } else if (a.background == "rows") {
@@ -83,12 +137,29 @@ std::string compare_with_truth(const cor::tracker::TrackResult& result, const st
   return text;
 }
 
+// The library names its settings; the user knows them by their flags.
+[[noreturn]] void rethrow_as_flag(const cor::SettingError& e) {
+  static const std::pair<const char*, const char*> flags[] = {
+      {"fps", "--fps"}, {"mm_per_px", "--mm-per-px"}, {"diameter_mm", "--diameter-mm"},
+      {"min_fit_points", "--min-fit-points"}, {"scale_from", "--scale-from"}, {"accel_fixed_to_g", "--accel g"},
+      {"detect.plate_y_px", "--plate-y"}, {"detect.roi", "--roi"}, {"frames", "--frames"},
+      {"lens.calibration_file", "--calibration"}};
+  for (auto [setting, flag] : flags)
+    if (e.setting == setting) throw cor::UsageError(std::string(flag) + ": " + e.reason);
+  throw cor::UsageError(e.what());
+}
+
 void run_track(TrackArgs& args) {
   auto options = resolve(args);
   auto source = cor::tracker::open_source(args.source);
   cor::Progress progress("track", source->size(), !args.quiet);
   options.progress = [&](size_t done, size_t) { progress.update(done); };
-  auto result = cor::tracker::track(*source, options);
+  cor::tracker::TrackResult result;
+  try {
+    result = cor::tracker::track(*source, options);
+  } catch (const cor::SettingError& e) {
+    rethrow_as_flag(e);
+  }
   progress.finish();
   cor::tracker::write_track_outputs(result, args.out);
   std::fputs(cor::tracker::bounce_table(result).c_str(), stdout);
@@ -101,6 +172,22 @@ void run_track(TrackArgs& args) {
 }
 }  // namespace
 
+// CLI11's PositiveNumber quotes its range with the largest double, 310 digits: this says what is meant.
+const CLI::Validator positive_number(
+    [](std::string& text) -> std::string {
+      size_t used = 0;
+      double value = 0;
+      try {
+        value = std::stod(text, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used != text.size() || used == 0) return "'" + text + "' is not a number";
+      if (!(value > 0) || !std::isfinite(value)) return "must be > 0 (got " + text + ")";
+      return "";
+    },
+    "> 0");
+
 void register_track(CLI::App& app) {
   auto args = std::make_shared<TrackArgs>();
   auto& o = args->options;
@@ -109,10 +196,10 @@ void register_track(CLI::App& app) {
                   "a Photron .cih/.cihx (+ .mraw), a video file, or a multi-page TIFF")
       ->required();
   cmd->add_option("--out", args->out, "Output folder")->required();
-  cmd->add_option("--fps", args->fps, "Frame rate (frames per second)")->check(CLI::PositiveNumber);
-  cmd->add_option("--mm-per-px", args->mm_per_px, "Scale, if known")->check(CLI::PositiveNumber);
+  cmd->add_option("--fps", args->fps, "Frame rate (frames per second)")->check(positive_number);
+  cmd->add_option("--mm-per-px", args->mm_per_px, "Scale, if known")->check(positive_number);
   cmd->add_option("--diameter-mm", args->diameter_mm, "Particle diameter: gives a scale from the blob")
-      ->check(CLI::PositiveNumber);
+      ->check(positive_number);
   cmd->add_option("--scale-from", args->scale_from, "Scale used for speeds: auto (given, else diameter, else gravity), "
                   "given, diameter, gravity")->capture_default_str();
   cmd->add_option("--accel", args->accel, "Ballistic fits' acceleration: free, or g (fixed, needs a scale)")
@@ -130,6 +217,14 @@ void register_track(CLI::App& app) {
   cmd->add_option("--gravity", o.gravity_mps2, "Local gravity, m/s^2")->capture_default_str();
   cmd->add_option("--threads", o.threads, "Threads tracking runs of frames in parallel (0: one per core)")->capture_default_str();
   cmd->add_option("--truth", args->truth, "A truth.json from cor synth: print the errors against it");
+  cmd->add_option("--roi", args->roi, "Search only this region, X,Y,W,H in pixels");
+  cmd->add_option("--frames", args->frames, "Track only frames A:B (indices from 0, B excluded; A: or :B)");
+  cmd->add_option("--channel", args->channel, "Colour recordings: auto (the particle's colour when it stands out, "
+                  "shadows do not) or grey")->capture_default_str();
+  cmd->add_option("--distortion-k1", args->k1, "Radial lens distortion k1 (OpenCV model, r normalised by a focal "
+                  "length equal to the image width, about the image centre)");
+  cmd->add_option("--calibration", args->calibration, "OpenCV camera calibration file (camera_matrix, "
+                  "distortion_coefficients): distortion removed from the positions");
   cmd->add_flag("--no-window", args->no_window, "Search the whole frame every time");
   cmd->add_flag("--quiet", args->quiet, "No progress display");
   cmd->callback([args] { run_track(*args); });

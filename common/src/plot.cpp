@@ -94,6 +94,15 @@ void dashed_line(cv::Mat& img, cv::Point a, cv::Point b, cv::Scalar colour, int 
 }  // namespace
 
 void Plot::save_png(const std::filesystem::path& path, int width, int height) const {
+  write_file_atomic(path, encode_png(render(width, height)));
+}
+
+Plot& Plot::text(double x, double y, std::string label, Rgb colour) {
+  texts_.push_back({x, y, std::move(label), colour});
+  return *this;
+}
+
+cv::Mat Plot::render(int width, int height) const {
   Range xr, yr;
   for (const auto& s : series_) {
     for (size_t i = 0; i < s.x.size() && i < s.y.size(); ++i) {
@@ -192,8 +201,11 @@ void Plot::save_png(const std::filesystem::path& path, int width, int height) co
     cv::putText(img, s.label, at + cv::Point(32, 0), font, 0.45, black, 1, cv::LINE_AA);
     legend_y += 20;
   }
-
-  write_file_atomic(path, encode_png(img));
+  for (const auto& t : texts_) {
+    const auto p = to_px(t.x, t.y);
+    cv::putText(img, t.label, {int(p.x) + 3, int(p.y) - 3}, font, 0.45, bgr(t.colour), 1, cv::LINE_AA);
+  }
+  return img;
 }
 
 }  // namespace cor

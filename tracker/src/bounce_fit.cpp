@@ -10,7 +10,26 @@ namespace {
 struct Linear {
   Eigen::VectorXd beta;  // y_c, v_in, v_out, then a_in, a_out (separate) or a (shared)
   double ssr = 0;
+  std::vector<std::vector<double>> residuals_by_side;  // in time order
 };
+
+// sqrt((1 + rho) / (1 - rho)) for the pooled lag-one autocorrelation rho of the residuals, when rho is
+// above two of its standard errors under independence (2 / sqrt(n)); 1 otherwise; at most 5.
+double correlation_factor(const std::vector<std::vector<double>>& sides) {
+  double lagged = 0, squares = 0;
+  size_t n = 0;
+  for (const auto& r : sides) {
+    for (size_t i = 0; i < r.size(); ++i) {
+      squares += r[i] * r[i];
+      if (i + 1 < r.size()) lagged += r[i] * r[i + 1];
+    }
+    n += r.size();
+  }
+  if (n < 4 || !(squares > 0)) return 1.0;
+  const double rho = std::min(0.92, lagged / squares);
+  if (rho <= 2 / std::sqrt(static_cast<double>(n))) return 1.0;
+  return std::sqrt((1 + rho) / (1 - rho));
+}
 
 int linear_count(BounceAccel accel) { return accel == BounceAccel::separate ? 5 : accel == BounceAccel::shared ? 4 : 3; }
 
@@ -34,7 +53,10 @@ Linear solve_at(double t_c, const std::vector<FitPoint>& before, const std::vect
     }
   Linear out;
   out.beta = X.colPivHouseholderQr().solve(y);
-  out.ssr = (y - X * out.beta).squaredNorm();
+  const Eigen::VectorXd residual = y - X * out.beta;
+  out.ssr = residual.squaredNorm();
+  out.residuals_by_side.resize(2);
+  for (size_t i = 0; i < n; ++i) out.residuals_by_side[i < before.size() ? 0 : 1].push_back(residual[static_cast<long>(i)]);
   return out;
 }
 
@@ -102,7 +124,12 @@ std::optional<BounceFit> fit_bounce(const std::vector<FitPoint>& before, const s
       ++r;
     }
   // Floor on the noise: a perfect fit (rendered frames) still has quantisation of a hundredth of a pixel.
-  const double sigma = std::max(f.sigma_px, 0.01) * one_sigma_t(dof);
+  // Residuals that follow each other (a misfit: rolling shutter, motion in depth, a blob that changes
+  // shape) carry less information than their number says: the errors are scaled by the usual
+  // effective-sample-size factor of their lag-one autocorrelation, when it is significant.
+  const double misfit = correlation_factor(lin.residuals_by_side);
+  f.misfit_factor = misfit;
+  const double sigma = std::max(f.sigma_px, 0.01) * one_sigma_t(dof) * misfit;
   const Eigen::MatrixXd JtJ = J.transpose() * J;
   const Eigen::MatrixXd cov = sigma * sigma * JtJ.completeOrthogonalDecomposition().pseudoInverse();
   f.t_c_std = std::sqrt(std::max(0.0, cov(0, 0)));

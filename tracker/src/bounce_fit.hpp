@@ -22,7 +22,8 @@ struct BounceFit {
   double t_c = 0, y_c = 0, v_in = 0, v_out = 0, a_in = 0, a_out = 0;
   double v_in_std = 0, v_out_std = 0, t_c_std = 0, y_c_std = 0, a_in_std = 0;
   double cor = 0, cor_std = 0;
-  double sigma_px = 0;  // residual standard deviation
+  double sigma_px = 0;        // residual standard deviation
+  double misfit_factor = 1;  // how much correlated residuals widened the errors
   int points = 0, parameters = 0;
 };
 

@@ -185,6 +185,7 @@ BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_se
       add_flag(b.flags, "too_few_frames: " + std::to_string(before.size() + after.size()) + " around the contact");
     return b;
   }
+  b.fitted = true;
   b.t_impact_s = fit->t_c;
   b.contact_duration_s = std::nan("");  // the frames do not resolve it: the fit joins the flights at one time
   b.v_impact_px_s = fit->v_in;
@@ -197,6 +198,7 @@ BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_se
   b.contact_y_std_px = fit->y_c_std;
   b.accel_px_s2 = fit->a_in;
   b.accel_std_px_s2 = fit->a_in_std;
+  b.accel_after_px_s2 = fit->a_out;
   b.accel_shared = accel == BounceAccel::shared;
   b.fit_sigma_px = fit->sigma_px;
   if (!(fit->v_in > 0 && fit->v_out > 0)) {
@@ -207,11 +209,18 @@ BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_se
   b.cor_std = fit->cor_std;
   b.measured = true;
   if (b.accel_shared) add_flag(b.flags, "few_frames_shared_accel");
+  if (fit->misfit_factor > 1.5) add_flag(b.flags, "correlated_residuals_errors_x" + format_sig(fit->misfit_factor, 2));
   if (options.plate_y_px && fit->y_c > *options.plate_y_px + 1) add_flag(b.flags, "contact_below_plate_line");
   (void)frame_interval;
   return b;
 }
 }  // namespace
+
+double BounceMeasurement::fitted_y(double t) const {
+  const double tau = t - t_impact_s;
+  return tau < 0 ? contact_y_px + v_impact_px_s * tau + 0.5 * accel_px_s2 * tau * tau
+                 : contact_y_px - v_rebound_px_s * tau + 0.5 * accel_after_px_s2 * tau * tau;
+}
 
 TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const AnalysisOptions& options) {
   TrajectoryAnalysis result;

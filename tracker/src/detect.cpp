@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "cor/common/error.hpp"
+#include "cor/common/strings.hpp"
 #include "cor/tracker/components.hpp"
 #include "cor/tracker/masks.hpp"
 
@@ -247,9 +248,20 @@ Detector::Detector(cv::Mat background, DetectOptions options, double full_scale)
   if (background_.empty() || (type != CV_32F && type != CV_8U && type != CV_16U))
     throw Error("internal: the reference must be one channel of float, 8- or 16-bit pixels");
   const double units = grey_units(background_);
-  plate_y_ = options_.plate_y_px ? options_.plate_y_px : find_plate_row(background_, units);
+  const cv::Rect frame(0, 0, background_.cols, background_.rows);
+  if (options_.roi && ((*options_.roi & frame).area() == 0 || (*options_.roi & frame) != *options_.roi))
+    throw SettingError("detect.roi", std::to_string(options_.roi->x) + "," + std::to_string(options_.roi->y) + "," +
+                                         std::to_string(options_.roi->width) + "," + std::to_string(options_.roi->height) +
+                                         " is not inside the " + std::to_string(frame.width) + "x" +
+                                         std::to_string(frame.height) + " image");
+  const cv::Rect view = options_.roi.value_or(frame);
+  if (options_.plate_y_px) {
+    plate_y_ = options_.plate_y_px;
+  } else if (auto row = find_plate_row(background_(view), units)) {
+    plate_y_ = *row + view.y;
+  }
   if (plate_y_ && (*plate_y_ <= 0 || *plate_y_ > background_.rows))
-    throw UsageError("--plate-y " + std::to_string(*plate_y_) + " is outside the image (0.." +
+    throw SettingError("detect.plate_y_px", format_sig(*plate_y_, 6) + " is outside the image (0.." +
                      std::to_string(background_.rows) + ")");
   if (options_.mode == DetectionMode::thesis) background_level_ = otsu_level(background_, units);
   background_coarse_ = block_means_of(background_, cv::Rect(0, 0, background_.cols, background_.rows), kCoarse,
@@ -300,7 +312,7 @@ double Detector::light_gain(const cv::Mat& frame, const cv::Rect& region) const 
 }
 
 cv::Rect Detector::search_region(const std::optional<cv::Rect>& window) const {
-  const cv::Rect frame(0, 0, background_.cols, background_.rows);
+  const cv::Rect frame = options_.roi.value_or(cv::Rect(0, 0, background_.cols, background_.rows));
   cv::Rect region = window ? *window & frame : frame;
   if (plate_y_ && options_.mode != DetectionMode::thesis)
     region.height = std::max(0, std::min(region.height, static_cast<int>(*plate_y_) - region.y));
@@ -360,13 +372,15 @@ cv::Mat Detector::binary_thesis(const cv::Mat& raw, const cv::Rect& region) cons
   return diff;
 }
 
-std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame, const cv::Rect& region,
+std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame, const cv::Rect& searched,
                                                             const std::optional<cv::Point2d>& predicted) const {
+  // The blocks inside the searched region (a region of interest need not start on the block grid).
+  const int bx = (searched.x + kCoarse - 1) / kCoarse, by = (searched.y + kCoarse - 1) / kCoarse;
+  const cv::Rect blocks(bx, by, (searched.x + searched.width) / kCoarse - bx, (searched.y + searched.height) / kCoarse - by);
+  const cv::Rect region(blocks.x * kCoarse, blocks.y * kCoarse, blocks.width * kCoarse, blocks.height * kCoarse);
   const auto scale = static_cast<float>(grey_units(frame) / light_gain(frame, region));
   cv::Mat diff;
-  cv::absdiff(block_means_of(frame, region, kCoarse, scale), background_coarse_(cv::Rect(0, 0, region.width / kCoarse,
-                                                                                       region.height / kCoarse)),
-              diff);
+  cv::absdiff(block_means_of(frame, region, kCoarse, scale), background_coarse_(blocks), diff);
   const Components components = label_components(diff > threshold_for(diff));
   const int least_area = std::max(2, static_cast<int>(options_.min_area_px / (kCoarse * kCoarse)));
   int largest = 0;
@@ -376,7 +390,8 @@ std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame,
   double best_score = 0;
   for (const Component& c : components.items) {
     if (c.area < least_area) continue;
-    const cv::Point2d centre((c.box.x + 0.5 * c.box.width) * kCoarse, (c.box.y + 0.5 * c.box.height) * kCoarse);
+    const cv::Point2d centre(region.x + (c.box.x + 0.5 * c.box.width) * kCoarse,
+                             region.y + (c.box.y + 0.5 * c.box.height) * kCoarse);
     const double score = predicted && c.area >= 0.25 * largest ? cv::norm(centre - *predicted) : 1e12 - c.area;
     if (!best || score < best_score) best = &c, best_score = score;
   }
@@ -384,8 +399,8 @@ std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame,
   for (const Component& c : components.items) hit.second |= &c != best && c.area >= 0.5 * best->area;
   // The blob's blocks, one block and a few pixels wider on each side: its edge blocks were only partly covered.
   const int pad = kCoarse + 6;
-  hit.window = cv::Rect(best->box.x * kCoarse - pad, best->box.y * kCoarse - pad, best->box.width * kCoarse + 2 * pad,
-                        best->box.height * kCoarse + 2 * pad);
+  hit.window = cv::Rect(region.x + best->box.x * kCoarse - pad, region.y + best->box.y * kCoarse - pad,
+                        best->box.width * kCoarse + 2 * pad, best->box.height * kCoarse + 2 * pad);
   return hit;
 }
 

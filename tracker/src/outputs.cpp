@@ -7,6 +7,7 @@
 #include "cor/common/files.hpp"
 #include "cor/common/hdf5.hpp"
 #include "cor/common/plot.hpp"
+#include "cor/common/png.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/tracker/track.hpp"
 
@@ -23,6 +24,20 @@ std::map<size_t, int> segment_of_detection(const TrackResult& r) {
   return of;
 }
 
+// The fitted centre row of detection i's flight at its time: from the bounce fit that flight belongs
+// to (as the falling flight of the next bounce, else the rising flight of the last), else the
+// flight's own fit.
+std::optional<double> fitted_y(const TrackResult& r, int segment, double t) {
+  if (segment < 0) return std::nullopt;
+  for (const auto& b : r.analysis.bounces)
+    if (b.fitted && b.segment_before == segment) return b.fitted_y(t);
+  for (const auto& b : r.analysis.bounces)
+    if (b.fitted && b.segment_after == segment) return b.fitted_y(t);
+  const auto& fit = r.analysis.segments[static_cast<size_t>(segment)].fit;
+  if (fit) return fit->y(t);
+  return std::nullopt;
+}
+
 void write_trajectory_csv(const TrackResult& r, const fs::path& path) {
   CsvWriter csv({"frame", "t_s", "x_px", "y_px", "found", "area_px", "diameter_px", "circularity", "segment",
                  "y_fit_px", "residual_px", "phase", "flags"},
@@ -33,8 +48,7 @@ void write_trajectory_csv(const TrackResult& r, const fs::path& path) {
     const auto& d = r.detections[i];
     auto it = seg_of.find(i);
     int seg = it == seg_of.end() ? -1 : it->second;
-    double fit_y = std::nan("");
-    if (seg >= 0 && r.analysis.segments[seg].fit) fit_y = r.analysis.segments[seg].fit->y(d.t_s);
+    const double fit_y = fitted_y(r, seg, d.t_s).value_or(std::nan(""));
     const double nan = std::nan("");
     csv.add_row({std::to_string(d.frame), num(d.t_s), num(d.found ? d.x_px : nan), num(d.found ? d.y_px : nan),
                  d.found ? "1" : "0", num(d.found ? d.area_px : nan), num(d.found ? d.diameter_px : nan),
@@ -176,42 +190,94 @@ void write_track_hdf5(const TrackResult& r, const fs::path& path) {
   });
 }
 
+// Height against time with the fits, the phases and the numbered contacts; below it, the residuals of
+// the frames the fits used.
 void write_plot(const TrackResult& r, const fs::path& path) {
   const bool scaled = r.scale.used_mm_per_px > 0;
   const double k = scaled ? r.scale.used_mm_per_px : 1.0;
-  const double ref = r.analysis.contact_y_px.value_or(r.plate_y_px.value_or(0.0));
+  double ref = r.plate_y_px.value_or(0.0);
+  for (const auto& b : r.analysis.bounces)
+    if (b.fitted) ref = std::max(ref, b.contact_y_px);
   auto height = [&](double y_px) { return (ref - y_px) * k; };
-  Plot plot("Drop test: centre height and ballistic fits (" + r.source + ")", "time (ms)",
-            scaled ? "centre height above contact (mm)" : "centre height above contact (px)");
-  std::vector<double> t_used, h_used, t_other, h_other;
-  for (const auto& d : r.detections) {
+  const std::string unit = scaled ? "mm" : "px";
+  Plot plot("Drop test: centre height and bounce fits (" + r.source + ")", "time (ms)",
+            "centre height above the lowest contact (" + unit + ")");
+  struct Group {
+    std::vector<double> t, h;
+  };
+  Group used, excluded, held, rest, after;
+  const auto seg_of = segment_of_detection(r);
+  for (size_t i = 0; i < r.detections.size(); ++i) {
+    const auto& d = r.detections[i];
     if (!d.found) continue;
-    bool used = d.usable() && !(d.flags & (kFitOutlier | kInContact));
-    (used ? t_used : t_other).push_back(d.t_s * 1000);
-    (used ? h_used : h_other).push_back(height(d.y_px));
+    Group& g = d.phase == Phase::held     ? held
+               : d.phase == Phase::rest   ? rest
+               : d.phase == Phase::after_end || d.phase == Phase::none ? after
+               : seg_of.count(i)          ? used
+                                          : excluded;
+    g.t.push_back(d.t_s * 1000);
+    g.h.push_back(height(d.y_px));
   }
-  plot.points(t_used, h_used, palette(1), "detections used in fits", {}, 2);
-  plot.points(t_other, h_other, palette(7), "excluded (contact, plate, outlier)", {}, 2);
-  for (size_t s = 0; s < r.analysis.segments.size(); ++s) {
-    const auto& fit = r.analysis.segments[s].fit;
-    if (!fit) continue;
-    double t0 = fit->t_first, t1 = fit->t_last;
-    for (const auto& b : r.bounces) {
-      if (!b.measured) continue;
-      if (b.index == static_cast<int>(s) + 1) t1 = std::max(t1, b.t_impact_s);  // bounce after this flight
-      if (b.index == static_cast<int>(s)) t0 = std::min(t0, b.t_impact_s);
-    }
+  plot.points(used.t, used.h, palette(1), "frames used in the fits", {}, 2);
+  plot.points(excluded.t, excluded.h, palette(7), "excluded (contact, plate, border, outlier)", {}, 2);
+  if (!held.t.empty()) plot.points(held.t, held.h, palette(4), "held before the release", {}, 2);
+  if (!rest.t.empty()) plot.points(rest.t, rest.h, palette(5), "at rest after the motion", {}, 2);
+  if (!after.t.empty()) plot.points(after.t, after.h, palette(8), "not the particle / after the end", {}, 2);
+  bool first_curve = true;
+  for (const auto& b : r.analysis.bounces) {
+    if (!b.fitted) continue;
+    auto span = [&](int segment, bool before) {
+      double t_end = b.t_impact_s;
+      for (size_t i : r.analysis.segments[static_cast<size_t>(segment)].members)
+        t_end = before ? std::min(t_end, r.detections[i].t_s) : std::max(t_end, r.detections[i].t_s);
+      return t_end;
+    };
+    const double t0 = span(b.segment_before, true), t1 = span(b.segment_after, false);
     std::vector<double> tx, hy;
-    for (int i = 0; i <= 100; ++i) {
-      double t = t0 + (t1 - t0) * i / 100.0;
+    for (int i = 0; i <= 120; ++i) {
+      const double t = t0 + (t1 - t0) * i / 120.0;
       tx.push_back(t * 1000);
-      hy.push_back(height(fit->y(t)));
+      hy.push_back(height(b.fitted_y(t)));
     }
-    plot.line(tx, hy, palette(0), s == 0 ? "ballistic fit per flight" : "");
+    plot.line(tx, hy, palette(0), first_curve ? "bounce fits (both flights, contact fitted)" : "");
+    first_curve = false;
   }
-  for (const auto& b : r.bounces)
-    if (b.measured) plot.vertical_line(b.t_impact_s * 1000, palette(3));
-  plot.save_png(path);
+  plot.line({}, {}, palette(3), "contact (numbered bounces)");
+  for (const auto& b : r.bounces) {
+    if (!b.measured) continue;
+    plot.vertical_line(b.t_impact_s * 1000, palette(3));
+    plot.text(b.t_impact_s * 1000, height(b.contact_y_px), std::to_string(b.index), palette(3));
+  }
+  if (r.analysis.release_frame) {
+    plot.line({}, {}, palette(4), "release");
+    plot.vertical_line(static_cast<double>(*r.analysis.release_frame) / r.fps * 1000, palette(4));
+  }
+  if (r.analysis.rest_frame) {
+    plot.line({}, {}, palette(5), "at rest");
+    plot.vertical_line(static_cast<double>(*r.analysis.rest_frame) / r.fps * 1000, palette(5));
+  }
+
+  Plot residuals("", "time (ms)", "residual (px)");
+  std::vector<double> rt, rv;
+  for (size_t i = 0; i < r.detections.size(); ++i) {
+    auto it = seg_of.find(i);
+    if (it == seg_of.end()) continue;
+    if (auto y = fitted_y(r, it->second, r.detections[i].t_s)) {
+      rt.push_back(r.detections[i].t_s * 1000);
+      rv.push_back(r.detections[i].y_px - *y);
+    }
+  }
+  residuals.points(rt, rv, palette(1), "frames used: measured minus fitted row", {}, 2);
+  residuals.horizontal_line(0, palette(7));
+  auto [lo, hi] = std::minmax_element(used.t.begin(), used.t.end());
+  if (lo != used.t.end() && *hi > *lo) {
+    const double pad = 0.02 * (*hi - *lo);
+    plot.x_range(*lo - pad, *hi + pad);
+    residuals.x_range(*lo - pad, *hi + pad);
+  }
+  cv::Mat image;
+  cv::vconcat(plot.render(1000, 650), residuals.render(1000, 260), image);
+  write_file_atomic(path, encode_png(image));
 }
 }  // namespace
 

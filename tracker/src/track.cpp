@@ -17,6 +17,8 @@
 #include "cor/common/image_io.hpp"
 #include "cor/common/strings.hpp"
 #include "channel.hpp"
+#include "frame_range.hpp"
+#include "lens.hpp"
 #include "reference.hpp"
 
 namespace cor::tracker {
@@ -221,15 +223,15 @@ void settle_scale(ScaleEstimate& scale, ScaleFrom from) {
   };
   switch (from) {
     case ScaleFrom::given:
-      if (!use(scale.given_mm_per_px, "given")) throw UsageError("--scale-from given needs --mm-per-px");
+      if (!use(scale.given_mm_per_px, "given")) throw SettingError("scale_from", "given needs the scale (mm_per_px)");
       return;
     case ScaleFrom::diameter:
       if (!use(scale.diameter_mm_per_px, "diameter"))
-        throw Error("--scale-from diameter: needs --diameter-mm and a measured particle");
+        throw SettingError("scale_from", "diameter needs the particle's diameter (diameter_mm) and a measured particle");
       return;
     case ScaleFrom::gravity:
       if (!use(scale.gravity_mm_per_px, "gravity"))
-        throw Error("--scale-from gravity: no free flight long enough to measure gravity");
+        throw Error("scale from gravity: no free flight long enough to measure gravity");
       return;
     case ScaleFrom::automatic:
       if (use(scale.given_mm_per_px, "given") || use(scale.diameter_mm_per_px, "diameter") ||
@@ -445,14 +447,25 @@ nlohmann::json settings_json(const TrackOptions& o, double fps) {
           {"accel", o.accel_fixed_to_g ? "g" : "free"},
           {"gravity_mps2", o.gravity_mps2},
           {"min_fit_points", o.min_fit_points},
-          {"search_window", o.search_window}};
+          {"search_window", o.search_window},
+          {"frames", o.frames ? nlohmann::json({o.frames->first, o.frames->second}) : nlohmann::json(nullptr)},
+          {"roi", o.detect.roi ? nlohmann::json({o.detect.roi->x, o.detect.roi->y, o.detect.roi->width, o.detect.roi->height})
+                               : nlohmann::json(nullptr)},
+          {"distortion_k1", o.lens.k1},
+          {"calibration_file", o.lens.calibration_file.string()},
+          {"colour_channel", o.colour_channel ? "auto" : "grey"}};
 }
 
-TrackResult track(FrameSource& source, const TrackOptions& options) {
+TrackResult track(FrameSource& whole_source, const TrackOptions& options) {
+  std::unique_ptr<FrameSource> range;
+  if (options.frames) range = frame_range(whole_source, &whole_source, options.frames->first, options.frames->second);
+  FrameSource& source = range ? *range : whole_source;
   source.preload(options.progress);  // a video decoded once, in order, instead of once per pass and seek
   const ChannelChoice channel = options.colour_channel ? choose_channel(source, options.median_frames) : ChannelChoice{};
   source.set_channel_mix(channel.mix);
-  TrackResult r = track(static_cast<const FrameSource&>(source), options);
+  TrackOptions whole_range = options;
+  whole_range.frames.reset();
+  TrackResult r = track(static_cast<const FrameSource&>(source), whole_range);
   if (source.colour()) {
     r.settings["channel"] = channel.mix.describe();
     r.warnings.insert(r.warnings.begin(), "colour frames, tracked in " + channel.reason);
@@ -460,7 +473,10 @@ TrackResult track(FrameSource& source, const TrackOptions& options) {
   return r;
 }
 
-TrackResult track(const FrameSource& source, const TrackOptions& options) {
+TrackResult track(const FrameSource& whole_source, const TrackOptions& options) {
+  std::unique_ptr<FrameSource> range;
+  if (options.frames) range = frame_range(whole_source, nullptr, options.frames->first, options.frames->second);
+  const FrameSource& source = range ? *range : whole_source;
   const auto started = std::chrono::steady_clock::now();
   TrackResult r;
   r.source = source.description();
@@ -469,12 +485,12 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
   } else if (source.fps()) {
     r.fps = *source.fps();
   } else {
-    throw UsageError(source.description() + ": the frame rate is not known: give --fps");
+    throw SettingError("fps", source.description() + ": the frame rate is not known: give it");
   }
-  if (!(r.fps > 0) || !std::isfinite(r.fps)) throw UsageError("--fps must be > 0");
-  if (options.mm_per_px && !(*options.mm_per_px > 0)) throw UsageError("--mm-per-px must be > 0");
-  if (options.diameter_mm && !(*options.diameter_mm > 0)) throw UsageError("--diameter-mm must be > 0");
-  if (options.min_fit_points < 4) throw UsageError("--min-fit-points must be at least 4");
+  if (!(r.fps > 0) || !std::isfinite(r.fps)) throw SettingError("fps", "must be > 0 (got " + format_sig(r.fps, 6) + ")");
+  if (options.mm_per_px && !(*options.mm_per_px > 0)) throw SettingError("mm_per_px", "must be > 0");
+  if (options.diameter_mm && !(*options.diameter_mm > 0)) throw SettingError("diameter_mm", "must be > 0");
+  if (options.min_fit_points < 4) throw SettingError("min_fit_points", "must be at least 4");
   r.settings = settings_json(options, r.fps);
 
   Detector detector(build_background(source, options, r.warnings), options.detect, source.full_scale());
@@ -482,6 +498,7 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
   if (!r.plate_y_px) r.warnings.push_back("no plate edge found in the reference frame: nothing masked");
 
   TrackedFrames tracked = track_frames(source, detector, options, r.fps);
+  undistort_detections(options.lens, detector.background().size(), tracked.detections);
   r.full_frame_searches = tracked.full_frame_searches;
   r.frames_read = tracked.detections.size();
   r.detections = std::move(tracked.detections);
@@ -503,7 +520,7 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
   analysis.plate_y_px = r.plate_y_px;
   if (options.accel_fixed_to_g) {
     auto known = r.scale.given_mm_per_px ? r.scale.given_mm_per_px : r.scale.diameter_mm_per_px;
-    if (!known) throw UsageError("--accel g needs the scale (--mm-per-px or --diameter-mm)");
+    if (!known) throw SettingError("accel_fixed_to_g", "needs the scale (mm_per_px or diameter_mm)");
     analysis.fixed_accel_px_s2 = options.gravity_mps2 / (*known / 1000);
   }
   std::vector<BounceMeasurement> measured;

@@ -27,6 +27,10 @@ struct BounceMeasurement {
   double cor = 0, cor_std = 0;
   double contact_y_px = 0, contact_y_std_px = 0;  // the centre's height at contact, image y
   double accel_px_s2 = 0, accel_std_px_s2 = 0;    // the bounce fit's (falling flight's) acceleration
+  double accel_after_px_s2 = 0;                   // the rising flight's (the same when shared)
+  bool fitted = false;                            // the bounce fit exists (measured, or not a bounce)
+  // The bounce fit's centre row at time t (before the contact: the falling flight, after: the rising).
+  double fitted_y(double t) const;
   bool accel_shared = false;                      // one acceleration fitted for both flights
   double fit_sigma_px = 0;                        // residual standard deviation of the bounce fit
   int frames_before = 0, frames_after = 0;

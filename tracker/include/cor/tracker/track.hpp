@@ -19,11 +19,23 @@ enum class BackgroundKind { automatic, first_frame, median, row_median, file };
 enum class ScaleFrom { automatic, given, diameter, gravity };
 enum class VelocityMethod { ballistic_fit, finite_difference };
 
+// Radial lens distortion, removed from the measured centroids. With k1 alone (OpenCV's model,
+// x_d = x_u (1 + k1 r^2), r normalised by the focal length, taken as the image width, about the image
+// centre), or an OpenCV calibration file (camera_matrix, distortion_coefficients).
+struct LensOptions {
+  double k1 = 0;
+  std::filesystem::path calibration_file;
+  bool active() const { return k1 != 0 || !calibration_file.empty(); }
+};
+
 struct TrackOptions {
   std::optional<double> fps;  // required unless the source knows it
   BackgroundKind background = BackgroundKind::automatic;
   int median_frames = 25;
   bool colour_channel = true;  // colour frames: the channel chosen by the particle's colour (else grey)
+  // Only frames first..end-1 of the source (indices, not frame numbers), when set.
+  std::optional<std::pair<size_t, size_t>> frames;
+  LensOptions lens;
   std::filesystem::path background_file;
   DetectOptions detect;
   VelocityMethod velocity = VelocityMethod::ballistic_fit;
