@@ -20,7 +20,7 @@ struct TrackArgs {
   std::string threshold = "otsu", background = "auto", mode = "subtract", scale_from = "auto", accel = "free";
   std::string roi, frames, channel = "auto", calibration;
   double k1 = 0;
-  bool no_window = false, quiet = false;
+  bool no_window = false, quiet = false, overlay = false;
 };
 
 // A number given as text on the command line; the error names the flag and the text.
@@ -162,6 +162,7 @@ void run_track(TrackArgs& args) {
   }
   progress.finish();
   cor::tracker::write_track_outputs(result, args.out);
+  if (args.overlay) cor::tracker::write_overlay(*source, result, std::filesystem::path(args.out) / "overlay.png");
   std::fputs(cor::tracker::bounce_table(result).c_str(), stdout);
   std::printf("outputs in %s (trajectory.csv, bounces.csv, summary.json, trajectory.png)\n", args.out.c_str());
   if (!args.truth.empty()) std::fputs(compare_with_truth(result, args.truth).c_str(), stdout);
@@ -225,6 +226,8 @@ void register_track(CLI::App& app) {
                   "length equal to the image width, about the image centre)");
   cmd->add_option("--calibration", args->calibration, "OpenCV camera calibration file (camera_matrix, "
                   "distortion_coefficients): distortion removed from the positions");
+  cmd->add_flag("--overlay", args->overlay, "Also write overlay.png: the frames around each bounce with the "
+               "detected outline, centre and fitted contact drawn on them");
   cmd->add_flag("--no-window", args->no_window, "Search the whole frame every time");
   cmd->add_flag("--quiet", args->quiet, "No progress display");
   cmd->callback([args] { run_track(*args); });

@@ -98,6 +98,9 @@ nlohmann::json settings_json(const TrackOptions& options, double fps);
 
 // trajectory.csv, bounces.csv, summary.json, trajectory.png in `out`, each written atomically.
 void write_track_outputs(const TrackResult& result, const std::filesystem::path& out);
+// overlay.png: for each fitted bounce, the frames around the contact with the detected outline (green:
+// used in the fits, orange: not), its centre, and the fitted contact point (red) drawn on them.
+void write_overlay(const FrameSource& source, const TrackResult& result, const std::filesystem::path& file);
 // The readable table for a terminal.
 std::string bounce_table(const TrackResult& result);
 
