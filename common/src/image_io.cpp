@@ -57,4 +57,9 @@ bool write(const fs::path& file, const cv::Mat& image, const std::vector<int>& p
 
 OpenedVideo open_video(const fs::path& file) { return plugin().open_video(file.string()); }
 
+std::unique_ptr<VideoWriter> open_video_writer(const fs::path& file, const std::string& fourcc, double fps,
+                                               cv::Size size, bool colour) {
+  return plugin().open_video_writer(file.string(), fourcc, fps, size, colour);
+}
+
 }  // namespace cor::image_io

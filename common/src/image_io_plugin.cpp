@@ -21,6 +21,16 @@ class CaptureVideo : public Video {
   cv::VideoCapture capture_;
 };
 
+class OpenCvVideoWriter : public VideoWriter {
+ public:
+  explicit OpenCvVideoWriter(cv::VideoWriter writer) : writer_(std::move(writer)) {}
+  void write(const cv::Mat& frame) override { writer_.write(frame); }
+  void release() override { writer_.release(); }
+
+ private:
+  cv::VideoWriter writer_;
+};
+
 class OpenCvPlugin : public Plugin {
  public:
   cv::Mat read(const std::string& file, int flags) const override { return cv::imread(file, flags); }
@@ -39,6 +49,15 @@ class OpenCvPlugin : public Plugin {
     if (capture.open(file, ffmpeg ? cv::CAP_FFMPEG : cv::CAP_ANY) && capture.isOpened())
       opened.video = std::make_unique<CaptureVideo>(std::move(capture));
     return opened;
+  }
+  std::unique_ptr<VideoWriter> open_video_writer(const std::string& file, const std::string& fourcc, double fps,
+                                                 cv::Size size, bool colour) const override {
+    if (fourcc.size() != 4) return nullptr;
+    const int code = cv::VideoWriter::fourcc(fourcc[0], fourcc[1], fourcc[2], fourcc[3]);
+    const int api = cv::videoio_registry::hasBackend(cv::CAP_FFMPEG) ? cv::CAP_FFMPEG : cv::CAP_ANY;
+    cv::VideoWriter writer;
+    if (!writer.open(file, api, code, fps, size, colour) || !writer.isOpened()) return nullptr;
+    return std::make_unique<OpenCvVideoWriter>(std::move(writer));
   }
 };
 }  // namespace

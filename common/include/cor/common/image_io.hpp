@@ -38,6 +38,19 @@ struct OpenedVideo {
 // Throws cor::Error when the plugin cannot be loaded; OpenCV's exceptions pass through.
 OpenedVideo open_video(const std::filesystem::path& file);
 
+// A video being encoded (cv::VideoWriter's calls).
+class VideoWriter {
+ public:
+  virtual ~VideoWriter() = default;
+  virtual void write(const cv::Mat& frame) = 0;
+  virtual void release() = 0;
+};
+// A writer for `file` (the container from its extension) with a four-character codec code ("mp4v",
+// "MJPG"), through FFmpeg when OpenCV has it; null when OpenCV cannot encode it. Throws cor::Error when
+// the plugin cannot be loaded.
+std::unique_ptr<VideoWriter> open_video_writer(const std::filesystem::path& file, const std::string& fourcc, double fps,
+                                               cv::Size size, bool colour);
+
 // What the plugin exports (its one C symbol returns it); not for callers.
 class Plugin {
  public:
@@ -48,6 +61,8 @@ class Plugin {
                           int flags) const = 0;
   virtual bool write(const std::string& file, const cv::Mat& image, const std::vector<int>& params) const = 0;
   virtual OpenedVideo open_video(const std::string& file) const = 0;
+  virtual std::unique_ptr<VideoWriter> open_video_writer(const std::string& file, const std::string& fourcc,
+                                                         double fps, cv::Size size, bool colour) const = 0;
 };
 
 }  // namespace cor::image_io

@@ -38,6 +38,60 @@ struct SynthPhysics {
   double min_rebound_mps = 0.05;  // below this the sphere comes to rest
 };
 
+// What real footage has and the ideal render lacks, each off by default (the defaults render the frames
+// byte for byte as without them). Every effect's truth goes to truth.json. Settings are named as here.
+struct SynthScene {
+  // A releaser (a grey drill-chuck with two jaws) holds the particle at rest, touching its top, in frames
+  // 0..hold_frames-1; the particle is released at t = hold_frames / fps and the releaser retracts upward
+  // with constant acceleration. The drop height must keep the held particle in view.
+  int hold_frames = 0;
+  double releaser_accel_mps2 = 20.0;
+  // The end of the motion: the recording ends rest_frames frames after the particle comes to rest (the
+  // first contact whose rebound is below SynthPhysics::min_rebound_mps); <0: not asked for. With
+  // roll_out_mps > 0 the particle then rolls horizontally (in the direction of its last horizontal
+  // motion, else to the right) out of view and the recording ends 5 frames after it has left.
+  int rest_frames = -1;
+  double roll_out_mps = 0.0;
+  // Soft shadows: a darker ellipse on the background at a fixed offset from the particle (a second light)
+  // and one on the plate under the particle that is darkest and smallest at contact. The value is the
+  // relative darkening at the shadow's centre (0.3: 30% less light); 0: no shadow.
+  double shadow = 0.0;
+  // The plate seen from plate_tilt_deg above: its top surface is a band plate_depth_mm deep whose far
+  // edge is above the contact row; the particle moves at depth_mm behind the plate's near edge (<0: the
+  // middle) and comes toward the camera at depth_speed_mps while it moves, so each bounce's contact row
+  // differs. Orthographic camera: image up = z cos(tilt) + depth sin(tilt).
+  double plate_tilt_deg = 0.0;
+  double plate_depth_mm = 100.0;
+  double depth_mm = -1.0;
+  double depth_speed_mps = 0.0;
+  // A faint mirror image of the particle in the plate's top surface (its opacity; needs a tilt).
+  double reflection = 0.0;
+  // Front lighting: the shading is (1 - limb_darkening) + limb_darkening * cos(angle to the view), so the
+  // edge is darker; 0.51 shrinks a blob thresholded half way between background and centre by ~2%. A
+  // specular highlight of `specular` grey levels (8-bit) up and left of the centre.
+  double limb_darkening = 0.45;
+  double specular = 0.0;
+  // Radial lens distortion (OpenCV's convention): x_d = x_u (1 + k1 r^2), r^2 = (x_u^2 + y_u^2) with x_u,
+  // y_u normalised by the focal length f = image width, from the principal point at the image centre.
+  // Truth positions are undistorted.
+  double distortion_k1 = 0.0;
+  // Slow gain drift (auto-exposure): the light is multiplied by 1 + gain_drift * sin(2 pi k / frames).
+  double gain_drift = 0.0;
+  // Distractors: "blob" (a dark ellipse of about the particle's size drifting slowly in the upper left),
+  // "hand" (a large blob with an arm entering from the right in the last 25% of the frames), "both", or
+  // "" for none.
+  std::string distractor;
+  // Colour (3-channel frames): the particle's, the background's and the plate's colours (R, G, B in 8-bit
+  // grey levels). Off: grey frames with the lighting's levels.
+  bool colour = false;
+  cv::Vec3d particle_rgb{200, 35, 30}, background_rgb{150, 150, 155}, plate_rgb{95, 90, 85};
+
+  // A sensible mix of all of the above (releaser, shadows, 3 degree tilt with depth drift and reflection,
+  // limb darkening and highlight for front light, k1 = -0.05, 8% gain drift, a blob distractor and a hand
+  // at the end, rest at the end, colour).
+  static SynthScene realistic();
+};
+
 struct SynthCamera {
   double fps = 4000;
   int width = 1152, height = 864;
@@ -51,25 +105,47 @@ struct SynthCamera {
   int plate_rows = 60;       // the plate as a band at the bottom; 0: no plate in view
   int frames = 0;            // 0: until the sphere rests or leaves, at most 4000 frames
   double start_s = -1;       // time of frame 0 after release; <0: a few blank frames before entry
-  std::string format = "png";  // png, bmp, jpg (8-bit) or tiff (16-bit)
+  // png, bmp, jpg (8-bit), tiff (16-bit): one file per frame; mp4 (MPEG-4 part 2, "mp4v") or avi
+  // (Motion-JPEG): one video file `video.<ext>` through OpenCV's FFmpeg backend, 8-bit.
+  std::string format = "png";
   unsigned seed = 1;
+  SynthScene scene;
 };
 
 struct TruthBounce {
   double t_s, v_impact_mps, v_rebound_mps, cor, vx_impact_mps, vx_rebound_mps;
+  bool rest_after = false;  // the particle stops at this contact (the rebound is not seen)
+  // Set by the render: the centre's image row at contact (undistorted px), the depth behind the plate's
+  // near edge, and the COR that the image-plane vertical speeds give (differs from `cor` only by the
+  // depth motion seen through the plate tilt).
+  double contact_y_px = 0, depth_m = 0, cor_image = 0;
 };
 
+// What the particle does in a frame (at the frame's time t): "held", "flight", "contact" (an impact lies in
+// [t - 0.5/fps, t + 0.5/fps)), "rest", "rolling", or "out_of_view" (the disc is not wholly in the image).
 struct TruthFrame {
   long frame;
-  double t_s, x_px, y_px;
+  double t_s, x_px, y_px;  // undistorted centre
   bool in_view;
+  std::string state;
+  double depth_m = 0, gain = 1;
+  double x_image_px = 0, y_image_px = 0;  // the centre where the lens puts it (= x_px, y_px without k1)
+  double releaser_bottom_y_px = -1;       // the releaser's lower face (< 0 once retracted out of view)
+  // Shadows' centres (undistorted px), when drawn (shadow > 0; the plate's only with a plate in view).
+  double shadow_x_px = 0, shadow_y_px = 0, plate_shadow_x_px = 0, plate_shadow_y_px = 0;
+  double distractor_x_px = -1, distractor_y_px = -1;  // the blob distractor's centre; <0: none
+  bool hand_in_view = false;
+  double hand_x_px = -1, hand_y_px = -1;  // the hand's palm centre (it may be beyond the right edge)
 };
 
 struct SynthTruth {
   std::vector<TruthBounce> bounces;
   std::vector<TruthFrame> frames;
-  double plate_y_px;
+  double plate_y_px;   // the plate's near (front) top edge row; the contact row when it is seen edge-on
   double release_t_s;  // negative: released before frame 0
+  long release_frame = -1;     // first frame at or after the release; -1: released before frame 0
+  long rest_start_frame = -1;  // first frame at rest on the plate; -1: never at rest in the recording
+  double plate_far_edge_y_px = 0;  // the top surface's far edge (= plate_y_px when seen edge-on)
   nlohmann::json to_json(const SynthPhysics&, const SynthCamera&) const;
 };
 
@@ -80,7 +156,7 @@ class DropTrajectory {
   // Centre position (x horizontal, z up from the plate surface) and velocity at time t after release.
   cv::Vec4d state_at(double t) const;  // x, z, vx, vz
   const std::vector<TruthBounce>& bounces() const { return bounces_; }
-  double rest_time() const { return rest_time_; }
+  double rest_time() const { return rest_time_; }  // <0: never comes to rest
 
  private:
   struct Sample {
@@ -94,7 +170,8 @@ class DropTrajectory {
   double gravity_;
 };
 
-// Renders the frames into `folder` (frame_00000.<ext>, ...) and writes `truth.json`; returns the truth.
+// Renders the frames into `folder` (frame_00000.<ext>, ..., or video.<ext>) and writes `truth.json`;
+// returns the truth.
 // `progress` is called with the number of frames done.
 SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& camera,
                             const std::filesystem::path& folder,
