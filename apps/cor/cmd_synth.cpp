@@ -61,10 +61,28 @@ cv::Vec3d parse_rgb(const std::string& text, const std::string& flag) {
   return {v[0], v[1], v[2]};
 }
 
-void run_synth(const SynthArgs& args) {
+cor::tracker::SynthPhysics physics_of(const SynthArgs& args) {
   auto physics = args.physics;
   physics.diameter_m = args.diameter_mm / 1000;
   physics.cor = cor::tracker::CorLaw::parse(args.cor);
+  return physics;
+}
+
+// --realistic ends at the rest unless that is beyond 4000 frames (a lively bead at 4000 fps bounces for
+// seconds): then it keeps the usual length and says so.
+void fit_preset_rest(SynthArgs& args) {
+  const auto physics = physics_of(args);
+  cor::tracker::DropTrajectory trajectory(physics, 20.0);
+  const double rest_frame = trajectory.rest_time() * args.camera.fps + args.camera.scene.hold_frames;
+  if (trajectory.rest_time() >= 0 && rest_frame + args.camera.scene.rest_frames <= 4000) return;
+  args.camera.scene.rest_frames = -1;
+  std::fprintf(stderr, "note: the particle comes to rest %s; --realistic renders the usual length instead (give "
+               "--rest-frames to insist)\n",
+               trajectory.rest_time() < 0 ? "only after 20 s" : "after 4000 frames");
+}
+
+void run_synth(const SynthArgs& args) {
+  const auto physics = physics_of(args);
   cor::Progress progress("synth", args.camera.frames > 0 ? args.camera.frames : 0, !args.quiet);
   cor::tracker::SynthTruth truth;
   try {
@@ -194,5 +212,14 @@ void register_synth(CLI::App& app) {
   rgb("--background-rgb", s.background_rgb, "The background's colour");
   rgb("--plate-rgb", s.plate_rgb, "The plate's colour");
   cmd->add_flag("--quiet", args->quiet, "No progress display");
-  cmd->callback([args] { run_synth(*args); });
+  cmd->callback([args, cmd] {
+    // --frames sets the length; the preset's rest at the end would too.
+    if (cmd->count("--realistic") && !cmd->count("--rest-frames")) {
+      if (cmd->count("--frames"))
+        args->camera.scene.rest_frames = -1;
+      else
+        fit_preset_rest(*args);
+    }
+    run_synth(*args);
+  });
 }

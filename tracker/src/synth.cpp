@@ -221,7 +221,8 @@ std::vector<Levels> plane_levels(const SynthCamera& cam) {
 
 // The particle's look in one plane.
 struct ParticleLook {
-  double level = 25, edge = 28;  // opaque level (front-lit: at the centre); a glass bead's rim
+  // Per plane: the opaque level (front-lit: at the centre) and a glass bead's rim.
+  std::vector<double> level{25}, edge{28};
   double shade_floor = 0.55, shade_slope = 0.45;
   double specular = 0;  // grey levels added at the highlight
   double alpha = 1;     // opacity (a reflection is faint)
@@ -239,7 +240,7 @@ struct Scene {
   std::vector<Levels> levels{};
   std::vector<cv::Mat> background{};  // light field without particle per plane, float, 8-bit grey units
   ss::Lens lens{};
-  cv::Mat map_x{}, map_y{};  // the lens's remap tables (empty without distortion)
+  cv::Mat map_x{}, map_y{};  // the lens's remap tables, fixed point (empty without distortion)
 
   double to_x_px(double x_m) const { return cam.width / 2.0 + x_m * 1000 / cam.mm_per_px; }
   double to_y_px(double z_m) const { return plate_y - z_m * 1000 / cam.mm_per_px; }
@@ -271,45 +272,55 @@ cv::Mat render_background(const SynthCamera& cam, int plate_top, int far_top, co
   return bg;
 }
 
-// Adds the particle, averaged over the exposure, to `image` (float). Positions in pixels.
-void draw_particle(cv::Mat& image, const Scene& scene, const std::vector<cv::Point2d>& centres, const ParticleLook& look) {
+// Adds the particle, averaged over the exposure, to each plane (float; one look per plane). Positions in
+// pixels. The geometry is computed once per pixel and sample, the light per plane.
+void draw_particle(std::vector<cv::Mat>& planes, const Scene& scene, const std::vector<cv::Point2d>& centres,
+                   const ParticleLook& look) {
+  constexpr size_t max_planes = 3;
+  const size_t np = std::min(planes.size(), max_planes);
   const double r = scene.radius_px;
   double x0 = 1e30, x1 = -1e30, y0 = 1e30, y1 = -1e30;
   for (const auto& c : centres) {
     x0 = std::min(x0, c.x), x1 = std::max(x1, c.x), y0 = std::min(y0, c.y), y1 = std::max(y1, c.y);
   }
-  int ix0 = std::max(0, static_cast<int>(std::floor(x0 - r - 2))), ix1 = std::min(image.cols, static_cast<int>(std::ceil(x1 + r + 2)));
+  const int cols = planes[0].cols, rows = planes[0].rows;
+  int ix0 = std::max(0, static_cast<int>(std::floor(x0 - r - 2))), ix1 = std::min(cols, static_cast<int>(std::ceil(x1 + r + 2)));
   int iy0 = std::max({0, look.row_lo, static_cast<int>(std::floor(y0 - r - 2))});
-  int iy1 = std::min({image.rows, look.row_hi, static_cast<int>(std::ceil(y1 + r + 2))});
+  int iy1 = std::min({rows, look.row_hi, static_cast<int>(std::ceil(y1 + r + 2))});
   const double inner = 0.35 * r;
   const double n = static_cast<double>(centres.size());
   // The highlight: a Gaussian spot up and left of the centre (the light beside the camera).
   const double hx = -0.3 * r, hy = -0.35 * r, two_sigma2 = 2 * std::pow(0.15 * r, 2);
   for (int y = iy0; y < iy1; ++y) {
-    float* row = image.ptr<float>(y);
+    float* row[max_planes];
+    for (size_t c = 0; c < np; ++c) row[c] = planes[c].ptr<float>(y);
     for (int x = ix0; x < ix1; ++x) {
-      double covered = 0, light = 0;  // fraction of exposure covered, and particle light collected
-      const double bg = row[x];
-      for (const auto& c : centres) {
-        double d = std::hypot(x + 0.5 - c.x, y + 0.5 - c.y);
+      double covered = 0, light[max_planes] = {0, 0, 0};  // fraction of exposure covered, particle light
+      double bg[max_planes];
+      for (size_t c = 0; c < np; ++c) bg[c] = row[c][x];
+      for (const auto& s : centres) {
+        double d = std::hypot(x + 0.5 - s.x, y + 0.5 - s.y);
         double cover = std::clamp(r + 0.5 - d, 0.0, 1.0);
         if (cover <= 0) continue;
         covered += cover;
         if (scene.cam.front_lit) {
           double shade = look.shade_floor + look.shade_slope * std::sqrt(std::max(0.0, 1.0 - (d * d) / (r * r)));
-          light += cover * look.level * shade;
+          for (size_t c = 0; c < np; ++c) light[c] += cover * look.level[c] * shade;
           if (look.specular > 0) {
-            const double sx = x + 0.5 - c.x - hx, sy = y + 0.5 - c.y - hy;
-            light += cover * look.specular * std::exp(-(sx * sx + sy * sy) / two_sigma2);
+            const double sx = x + 0.5 - s.x - hx, sy = y + 0.5 - s.y - hy;
+            const double highlight = cover * look.specular * std::exp(-(sx * sx + sy * sy) / two_sigma2);
+            for (size_t c = 0; c < np; ++c) light[c] += highlight;
           }
         } else if (scene.cam.transparent) {
           double centre = std::clamp(inner + 0.5 - d, 0.0, 1.0);
-          light += (cover - centre) * look.edge + centre * 0.92 * bg;
+          for (size_t c = 0; c < np; ++c) light[c] += (cover - centre) * look.edge[c] + centre * 0.92 * bg[c];
         } else {
-          light += cover * look.level;
+          for (size_t c = 0; c < np; ++c) light[c] += cover * look.level[c];
         }
       }
-      if (covered > 0) row[x] = static_cast<float>(bg * (1 - look.alpha * covered / n) + look.alpha * light / n);
+      if (covered > 0)
+        for (size_t c = 0; c < np; ++c)
+          row[c][x] = static_cast<float>(bg[c] * (1 - look.alpha * covered / n) + look.alpha * light[c] / n);
     }
   }
 }
@@ -321,20 +332,19 @@ std::string extension_for(const std::string& format) {
 }
 
 // Noise from OpenCV's per-thread RNG, seeded per frame by the caller so that runs are reproducible.
-cv::Mat finish_frame(const cv::Mat& light, double gain, const SynthCamera& cam) {
+// Into `out`; `noisy` and `out` are buffers kept between frames.
+void finish_frame(const cv::Mat& light, double gain, const SynthCamera& cam, cv::Mat& noisy, cv::Mat& out) {
   const bool sixteen = cam.format == "tiff" || cam.format == "tif";
-  cv::Mat noisy(light.size(), light.type());
+  noisy.create(light.size(), light.type());
   if (light.channels() == 1)
     cv::randn(noisy, 0.0, cam.noise_sigma);
   else
     cv::randn(noisy, cv::Scalar::all(0.0), cv::Scalar::all(cam.noise_sigma));
   noisy += light * gain;
-  cv::Mat out;
   if (sixteen)
     noisy.convertTo(out, CV_16U, 257.0);
   else
     noisy.convertTo(out, CV_8U);
-  return out;
 }
 
 double default_start_s(const SynthPhysics& p, const Scene& scene) {
@@ -465,20 +475,20 @@ void draw_scene(std::vector<cv::Mat>& planes, const Scene& scene, const FrameGeo
       ss::fill_rect(plane, x - 1.0 * r, b, x - 0.62 * r, b + 0.55 * r, lv.releaser);
       ss::fill_rect(plane, x + 0.62 * r, b, x + 1.0 * r, b + 0.55 * r, lv.releaser);
     }
-    ParticleLook look;
-    look.level = lv.particle;
-    look.edge = lv.edge;
-    if (sc.limb_darkening != 0.45) look.shade_floor = 1 - sc.limb_darkening, look.shade_slope = sc.limb_darkening;
-    look.specular = sc.specular;
-    if (sc.reflection > 0) {
-      ParticleLook faint = look;
-      faint.alpha = sc.reflection;
-      faint.row_lo = far_row;
-      faint.row_hi = static_cast<int>(scene.plate_y);
-      draw_particle(plane, scene, g.mirrored, faint);
-    }
-    draw_particle(plane, scene, g.centres, look);
   }
+  ParticleLook look;
+  look.level.clear(), look.edge.clear();
+  for (const Levels& lv : scene.levels) look.level.push_back(lv.particle), look.edge.push_back(lv.edge);
+  if (sc.limb_darkening != 0.45) look.shade_floor = 1 - sc.limb_darkening, look.shade_slope = sc.limb_darkening;
+  look.specular = sc.specular;
+  if (sc.reflection > 0) {
+    ParticleLook faint = look;
+    faint.alpha = sc.reflection;
+    faint.row_lo = far_row;
+    faint.row_hi = static_cast<int>(scene.plate_y);
+    draw_particle(planes, scene, g.mirrored, faint);
+  }
+  draw_particle(planes, scene, g.centres, look);
 }
 
 // Encodes the frames in order into one video file: `render_batch(begin, end, frames)` renders a run.
@@ -489,9 +499,11 @@ void write_video(const std::filesystem::path& file, const SynthCamera& cam, int 
     auto writer = image_io::open_video_writer(tmp, fourcc, cam.fps, {cam.width, cam.height}, true);
     if (!writer) throw Error("OpenCV cannot encode " + fourcc + " video into " + file.extension().string());
     std::vector<cv::Mat> batch;
-    constexpr int run = 32;
+    constexpr int run = 16;  // frames held at once (a 1080p colour frame is 6 MB)
     for (int begin = 0; begin < frames; begin += run) {
-      render_batch(begin, std::min(frames, begin + run), batch);
+      const int end = std::min(frames, begin + run);
+      batch.resize(end - begin);
+      render_batch(begin, end, batch);
       for (const cv::Mat& frame : batch) {
         if (frame.channels() == 3) {
           writer->write(frame);
@@ -616,7 +628,9 @@ SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& cam,
     scene.background.push_back(render_background(cam, plate_top, static_cast<int>(scene.far_y), lv));
   if (sc.distortion_k1 != 0) {
     scene.lens = {sc.distortion_k1, cam.width, cam.height};
-    scene.lens.maps(scene.map_x, scene.map_y);
+    cv::Mat map_x, map_y;
+    scene.lens.maps(map_x, map_y);
+    cv::convertMaps(map_x, map_y, scene.map_x, scene.map_y, CV_16SC2);  // fixed point: remap's fast path
   }
 
   const int hold = sc.hold_frames;
@@ -767,7 +781,12 @@ SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& cam,
   }
 
   std::vector<double> gains(frames);
-  auto render = [&](int k) -> cv::Mat {
+  // A worker's buffers, kept from frame to frame (a 1080p colour frame's float planes are 25 MB).
+  struct Workspace {
+    std::vector<cv::Mat> planes;
+    cv::Mat light, distorted, noisy, out;
+  };
+  auto render = [&](int k, Workspace& ws) -> const cv::Mat& {
     double t = start + k / cam.fps;
     const Motion::State now = motion.at(t);
     double speed = std::hypot(now.vx, now.vz) * 1000 / cam.mm_per_px;
@@ -779,27 +798,27 @@ SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& cam,
       g.centres.emplace_back(scene.to_x_px(s.x), scene.row_of(s.z, s.w));
       if (sc.reflection > 0) g.mirrored.emplace_back(scene.to_x_px(s.x), scene.row_of(-s.z, s.w));
     }
-    std::vector<cv::Mat> planes;
-    for (const cv::Mat& bg : scene.background) planes.push_back(bg.clone());
+    std::vector<cv::Mat>& planes = ws.planes;
+    planes.resize(scene.background.size());
+    for (size_t c = 0; c < planes.size(); ++c) scene.background[c].copyTo(planes[c]);
     draw_scene(planes, scene, g, blob, hand, k, frames);
     g.centres.clear(), g.mirrored.clear();
-    if (!scene.map_x.empty())
-      for (cv::Mat& plane : planes) {
-        cv::Mat out;
-        cv::remap(plane, out, scene.map_x, scene.map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-        plane = out;
-      }
-    cv::Mat light;
-    if (planes.size() == 1)
-      light = planes[0];
-    else
-      cv::merge(planes, light);
+    cv::Mat light = planes[0];
+    if (planes.size() > 1) {
+      cv::merge(planes, ws.light);
+      light = ws.light;
+    }
+    if (!scene.map_x.empty()) {
+      cv::remap(light, ws.distorted, scene.map_x, scene.map_y, cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+      light = ws.distorted;
+    }
     cv::RNG rng(cam.seed * 1000003u + static_cast<unsigned>(k));
     double gain = 1.0 + (cam.flicker > 0 ? rng.uniform(-cam.flicker, cam.flicker) : 0.0);
     if (sc.gain_drift > 0) gain *= truth.frames[k].gain;
     gains[k] = gain;
     cv::theRNG() = cv::RNG(cam.seed * 2654435761u + static_cast<unsigned>(k) * 97u + 1u);
-    return finish_frame(light, gain, cam);
+    finish_frame(light, gain, cam, ws.noisy, ws.out);
+    return ws.out;
   };
 
   ensure_directory(folder);
@@ -818,12 +837,13 @@ SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& cam,
     failure = e.what();
   };
   // Frames [begin, end) rendered by a few workers; `sink` gets each frame (from any worker).
-  auto run = [&](int begin, int end, const std::function<void(int, cv::Mat&&)>& sink) {
+  auto run = [&](int begin, int end, const std::function<void(int, const cv::Mat&)>& sink) {
     std::atomic<int> next{begin};
     auto worker = [&] {
+      Workspace ws;
       for (int k = next++; k < end && !failed; k = next++) {
         try {
-          sink(k, render(k));
+          sink(k, render(k, ws));
         } catch (const std::exception& e) {
           fail(e);
         }
@@ -836,7 +856,7 @@ SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& cam,
     for (auto& th : pool) th.join();
   };
   if (!video) {
-    run(0, frames, [&](int k, cv::Mat&& frame) {
+    run(0, frames, [&](int k, const cv::Mat& frame) {
       char name[32];
       std::snprintf(name, sizeof name, "frame_%05d", k);
       write_atomic_with(folder / (std::string(name) + ext), [&](const std::filesystem::path& tmp) {
@@ -845,8 +865,7 @@ SynthTruth render_drop_test(const SynthPhysics& physics, const SynthCamera& cam,
     });
   } else {
     write_video(folder / ("video" + ext), cam, frames, [&](int begin, int end, std::vector<cv::Mat>& batch) {
-      batch.assign(end - begin, cv::Mat());
-      run(begin, end, [&](int k, cv::Mat&& frame) { batch[k - begin] = std::move(frame); });
+      run(begin, end, [&](int k, const cv::Mat& frame) { frame.copyTo(batch[k - begin]); });
       if (failed) throw Error(failure);
     });
   }
