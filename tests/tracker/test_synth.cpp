@@ -73,7 +73,7 @@ SynthCamera small_camera() {
   c.plate_rows = 40;
   c.exposure_s = 0;
   c.noise_sigma = 1;
-  c.format = "png";
+  c.format = "bmp";  // fast to write
   return c;
 }
 
@@ -423,6 +423,7 @@ TEST(SynthScene, RestAtTheEndAndRollOut) {
 // Colour: 3-channel frames, the particle and the background in their colours (BGR in the file).
 TEST(SynthScene, ColourFrames) {
   SynthCamera c = small_camera();
+  c.format = "png";
   c.scene.colour = true;
   c.frames = 3;
   c.scene.hold_frames = 3;
@@ -483,10 +484,11 @@ TEST(SynthScene, VideoReadsBack) {
 // The preset renders with every effect's truth present.
 TEST(SynthScene, RealisticPresetHasEveryTruth) {
   SynthCamera c = small_camera();
-  c.width = 480, c.height = 400;
+  c.width = 320, c.height = 400;
   c.front_lit = true;
   c.scene = SynthScene::realistic();
-  c.fps = 500;
+  c.scene.rest_frames = 5;
+  c.fps = 250;
   auto r = render(small_drop(0.02, "0.5"), c, "realistic");
   const auto& j = r->json;
   EXPECT_EQ(j["release_frame"].get<long>(), 20);

@@ -328,7 +328,7 @@ void draw_particle(std::vector<cv::Mat>& planes, const Scene& scene, const std::
 std::string extension_for(const std::string& format) {
   if (format == "png" || format == "bmp" || format == "jpg") return "." + format;
   if (format == "tiff" || format == "tif") return ".tif";
-  throw UsageError("format must be png, bmp, jpg or tiff (got '" + format + "')");
+  throw UsageError("synth setting format must be png, bmp, jpg, tiff, mp4 or avi (got '" + format + "')");
 }
 
 // Noise from OpenCV's per-thread RNG, seeded per frame by the caller so that runs are reproducible.
@@ -542,6 +542,7 @@ nlohmann::json SynthTruth::to_json(const SynthPhysics& p, const SynthCamera& c) 
                 {"shadow", sc.shadow},
                 {"plate_tilt_deg", sc.plate_tilt_deg},
                 {"plate_depth_mm", sc.plate_depth_mm},
+                {"depth_mm", sc.plate_tilt_deg > 0 && sc.depth_mm < 0 ? sc.plate_depth_mm / 2 : sc.depth_mm},
                 {"depth_speed_mps", sc.depth_speed_mps},
                 {"reflection", sc.reflection},
                 {"limb_darkening", c.front_lit ? sc.limb_darkening : 0.0},

@@ -47,9 +47,10 @@ struct SynthScene {
   int hold_frames = 0;
   double releaser_accel_mps2 = 20.0;
   // The end of the motion: the recording ends rest_frames frames after the particle comes to rest (the
-  // first contact whose rebound is below SynthPhysics::min_rebound_mps); <0: not asked for. With
-  // roll_out_mps > 0 the particle then rolls horizontally (in the direction of its last horizontal
-  // motion, else to the right) out of view and the recording ends 5 frames after it has left.
+  // first contact whose rebound is below SynthPhysics::min_rebound_mps); <0: not asked for; with it,
+  // SynthCamera::frames must be 0. With roll_out_mps > 0 the particle rests max(rest_frames, 0) frames,
+  // then rolls horizontally (the way it last moved horizontally, else to the right) out of view, and the
+  // recording ends 5 frames after it has left.
   int rest_frames = -1;
   double roll_out_mps = 0.0;
   // Soft shadows: a darker ellipse on the background at a fixed offset from the particle (a second light)
@@ -88,7 +89,8 @@ struct SynthScene {
 
   // A sensible mix of all of the above (releaser, shadows, 3 degree tilt with depth drift and reflection,
   // limb darkening and highlight for front light, k1 = -0.05, 8% gain drift, a blob distractor and a hand
-  // at the end, rest at the end, colour).
+  // at the end, 30 frames at rest at the end, colour). `cor synth --realistic` also sets
+  // SynthCamera::front_lit (the limb darkening and the highlight need it).
   static SynthScene realistic();
 };
 
