@@ -36,16 +36,32 @@ struct ContactFinder {
   }
 
   std::vector<size_t> candidates() const {
-    std::vector<size_t> out;  // indices into dets
+    std::vector<size_t> maxima;  // positions in `found`
     for (size_t k = 1; k + 1 < found.size(); ++k) {
       double y = dets[found[k]].y_px, prev = dets[found[k - 1]].y_px, next = dets[found[k + 1]].y_px;
-      if (!(y >= prev && y > next)) continue;
-      double highest_before = y, highest_after = y;
-      for (size_t j = k; j-- > 0 && found[k] - found[j] <= 8;) highest_before = std::min(highest_before, dets[found[j]].y_px);
-      for (size_t j = k + 1; j < found.size() && found[j] - found[k] <= 8; ++j)
-        highest_after = std::min(highest_after, dets[found[j]].y_px);
-      if (y - highest_before >= prominence_px || y - highest_after >= prominence_px) out.push_back(found[k]);
+      if (y >= prev && y > next) maxima.push_back(k);
     }
+    // A contact stands out from the flights on either side of it: the particle was well above it
+    // between it and the neighbouring lowest points. Noise makes lowest points near an apex too, each
+    // barely below its neighbours; those are dropped until every one left stands out.
+    for (bool dropped = true; dropped;) {
+      dropped = false;
+      std::vector<size_t> kept;
+      for (size_t m = 0; m < maxima.size(); ++m) {
+        const size_t from = m > 0 ? maxima[m - 1] : 0, to = m + 1 < maxima.size() ? maxima[m + 1] : found.size() - 1;
+        const double y = dets[found[maxima[m]]].y_px;
+        double highest_before = y, highest_after = y;
+        for (size_t j = from; j < maxima[m]; ++j) highest_before = std::min(highest_before, dets[found[j]].y_px);
+        for (size_t j = maxima[m] + 1; j <= to; ++j) highest_after = std::min(highest_after, dets[found[j]].y_px);
+        if (y - highest_before >= prominence_px || y - highest_after >= prominence_px)
+          kept.push_back(maxima[m]);
+        else
+          dropped = true;
+      }
+      maxima = std::move(kept);
+    }
+    std::vector<size_t> out;  // indices into dets
+    for (size_t m : maxima) out.push_back(found[m]);
     return merge_without_flight_between(out);
   }
 
@@ -216,6 +232,24 @@ BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_se
 }
 }  // namespace
 
+namespace {
+// A bounce fit whose residuals are far above the others' joins flights that are not two ballistic arcs
+// around one contact (missed contacts of tiny bounces, a rolling particle): it measures nothing.
+void reject_poor_fits(std::vector<BounceMeasurement>& bounces) {
+  std::vector<double> sigmas;
+  for (const auto& b : bounces)
+    if (b.measured) sigmas.push_back(b.fit_sigma_px);
+  if (sigmas.size() < 3) return;
+  const double typical = *median(sigmas);
+  for (auto& b : bounces)
+    if (b.measured && b.fit_sigma_px > std::max(4 * typical, 0.5)) {
+      b.measured = false;
+      add_flag(b.flags, "poor_fit: residuals " + format_sig(b.fit_sigma_px, 2) + " px against " +
+                            format_sig(typical, 2) + " px for the others (missed contacts or not ballistic)");
+    }
+}
+}  // namespace
+
 double BounceMeasurement::fitted_y(double t) const {
   const double tau = t - t_impact_s;
   return tau < 0 ? contact_y_px + v_impact_px_s * tau + 0.5 * accel_px_s2 * tau * tau
@@ -262,6 +296,7 @@ TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const Analys
     if (b.measured && !result.contact_y_px) result.contact_y_px = b.contact_y_px;
     result.bounces.push_back(b);
   }
+  reject_poor_fits(result.bounces);
   for (size_t s = 0; s < result.segments.size(); ++s) {
     const auto& fit = result.segments[s].fit;
     if (fit && fit->rms_px > std::max(1.0, 0.02 * result.diameter_px.value_or(0.0)))

@@ -372,8 +372,14 @@ cv::Mat Detector::binary_thesis(const cv::Mat& raw, const cv::Rect& region) cons
   return diff;
 }
 
+namespace {
+// Of about the track's particle's size (blocks at the edge of a blob are partly covered: a wide range).
+bool particle_sized(double area, double expected) { return area >= expected / 3 && area <= 3 * expected; }
+}  // namespace
+
 std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame, const cv::Rect& searched,
-                                                            const std::optional<cv::Point2d>& predicted) const {
+                                                            const std::optional<cv::Point2d>& predicted,
+                                                            std::optional<double> expected_area) const {
   // The blocks inside the searched region (a region of interest need not start on the block grid).
   const int bx = (searched.x + kCoarse - 1) / kCoarse, by = (searched.y + kCoarse - 1) / kCoarse;
   const cv::Rect blocks(bx, by, (searched.x + searched.width) / kCoarse - bx, (searched.y + searched.height) / kCoarse - by);
@@ -392,7 +398,9 @@ std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame,
     if (c.area < least_area) continue;
     const cv::Point2d centre(region.x + (c.box.x + 0.5 * c.box.width) * kCoarse,
                              region.y + (c.box.y + 0.5 * c.box.height) * kCoarse);
-    const double score = predicted && c.area >= 0.25 * largest ? cv::norm(centre - *predicted) : 1e12 - c.area;
+    const bool candidate = expected_area ? particle_sized(c.area * kCoarse * kCoarse, *expected_area)
+                                         : c.area >= 0.25 * largest;
+    const double score = predicted && candidate ? cv::norm(centre - *predicted) : 1e12 - c.area;
     if (!best || score < best_score) best = &c, best_score = score;
   }
   CoarseHit hit;
@@ -405,7 +413,7 @@ std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame,
 }
 
 Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& window,
-                           const std::optional<cv::Point2d>& predicted) const {
+                           const std::optional<cv::Point2d>& predicted, std::optional<double> expected_area) const {
   const bool thesis = options_.mode == DetectionMode::thesis;
   if (frame.size() != background_.size()) throw Error("internal: frame and reference differ in size");
   const cv::Rect region = search_region(window);
@@ -417,8 +425,8 @@ Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& 
   // A whole frame is searched at low resolution first, then at full resolution around what it found:
   // a sixteenth of the work and memory. Anything unclear falls through to the full-resolution search.
   if (!window && !thesis && region.width >= 16 * kCoarse && region.height >= 16 * kCoarse) {
-    if (auto hit = coarse_search(frame, region, predicted)) {
-      Detection fine = detect(frame, hit->window, predicted);
+    if (auto hit = coarse_search(frame, region, predicted, expected_area)) {
+      Detection fine = detect(frame, hit->window, predicted, expected_area);
       if (fine.found && !fine.cut_by_window) {
         if (hit->second) fine.flags |= kSecondParticle;
         return fine;
@@ -453,9 +461,13 @@ Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& 
   double largest = 0;
   for (const auto& b : blobs) largest = std::max(largest, b.area);
   auto score = [&](const Blob& b) {
-    if (!predicted || thesis) return -b.area;
+    if (thesis) return -b.area;
+    if (!predicted)  // the blob most like the track's particle, else the largest
+      return expected_area && particle_sized(b.area, *expected_area) ? std::abs(std::log(b.area / *expected_area)) - 1e12
+                                                                      : -b.area;
     cv::Point2d c(region.x + b.centre.x, region.y + b.centre.y);
-    return b.area >= 0.25 * largest ? cv::norm(c - *predicted) : 1e12 - b.area;
+    const bool candidate = expected_area ? particle_sized(b.area, *expected_area) : b.area >= 0.25 * largest;
+    return candidate ? cv::norm(c - *predicted) : 1e12 - b.area;
   };
   auto best = std::min_element(blobs.begin(), blobs.end(), [&](const Blob& a, const Blob& b) { return score(a) < score(b); });
   for (const auto& b : blobs)

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <atomic>
 #include <condition_variable>
+#include <deque>
 #include <exception>
 #include <mutex>
 #include <Eigen/Dense>
@@ -118,11 +119,21 @@ class FramePrefetcher {
 // diameters wider on each side (a drop moves far less than that between frames).
 struct WindowPredictor {
   std::optional<Detection> last, before_last;
+  std::deque<double> areas;  // of the last few detections whole in view
 
   void observe(const Detection& d) {
     if (!d.found) return;
     before_last = last;
     last = d;
+    if (!(d.flags & kTouchesBorder)) areas.push_back(d.area_px);
+    if (areas.size() > 9) areas.pop_front();
+  }
+  // The median area of the last few detections: the particle's, even when one of them was not.
+  std::optional<double> typical_area() const {
+    if (areas.size() < 3) return std::nullopt;
+    std::vector<double> a(areas.begin(), areas.end());
+    std::nth_element(a.begin(), a.begin() + static_cast<long>(a.size() / 2), a.end());
+    return a[a.size() / 2];
   }
   std::optional<std::pair<cv::Rect, cv::Point2d>> predict(double t, double fps) const {
     if (!last) return std::nullopt;
@@ -233,10 +244,15 @@ void settle_scale(ScaleEstimate& scale, ScaleFrom from) {
       if (!use(scale.gravity_mm_per_px, "gravity"))
         throw Error("scale from gravity: no free flight long enough to measure gravity");
       return;
-    case ScaleFrom::automatic:
-      if (use(scale.given_mm_per_px, "given") || use(scale.diameter_mm_per_px, "diameter") ||
-          use(scale.gravity_mm_per_px, "gravity"))
+    case ScaleFrom::automatic: {
+      // A blob's diameter is biased by the lighting (front light darkens the limb: a few percent), the
+      // fitted curvature of long flights is not: gravity comes first when it is known to 0.3%.
+      const bool gravity_precise = scale.gravity_mm_per_px && scale.gravity_std_mm_per_px &&
+                                   *scale.gravity_std_mm_per_px < 0.003 * *scale.gravity_mm_per_px;
+      if (use(scale.given_mm_per_px, "given") || (gravity_precise && use(scale.gravity_mm_per_px, "gravity")) ||
+          use(scale.diameter_mm_per_px, "diameter") || use(scale.gravity_mm_per_px, "gravity"))
         return;
+    }
       scale.used_mm_per_px = 0;
       scale.used_from = "none";
   }
@@ -322,19 +338,20 @@ struct TrackedFrames {
 // Frames [begin, end) in order: a search around the position predicted from the last two detections,
 // the whole frame when there is no prediction or the window was not enough.
 size_t track_run(const Detector& detector, FrameReader& reader, const FrameSource& source, const TrackOptions& options,
-                 double fps, size_t begin, size_t end, TrackedFrames& out, std::atomic<size_t>& done) {
-  WindowPredictor predictor;
+                 double fps, size_t begin, size_t end, TrackedFrames& out, std::atomic<size_t>& done,
+                 WindowPredictor predictor = {}) {
   size_t full_searches = 0;
   for (size_t i = begin; i < end; ++i) {
     Detection d;
     const long number = source.frame_number(i);
     try {
       auto prediction = options.search_window ? predictor.predict(number / fps, fps) : std::nullopt;
+      const std::optional<double> area = predictor.typical_area();
       if (prediction) d = detector.detect(reader.rows(i, detector.rows_needed(prediction->first)), prediction->first,
-                                          prediction->second);
+                                          prediction->second, area);
       if (!prediction || !d.found || d.cut_by_window) {
         d = detector.detect(reader.whole(i), std::nullopt,
-                            prediction ? std::optional(prediction->second) : std::nullopt);
+                            prediction ? std::optional(prediction->second) : std::nullopt, area);
         ++full_searches;
       }
     } catch (const Error& e) {
@@ -349,6 +366,34 @@ size_t track_run(const Detector& detector, FrameReader& reader, const FrameSourc
     done.fetch_add(1, std::memory_order_relaxed);
   }
   return full_searches;
+}
+
+// Each run starts with a whole-frame search that knows nothing of the track: with a hand or a person in
+// view it may take the largest blob for the particle. A run whose start does not continue the end of
+// the run before (another size, or far from where that run's motion leads) is tracked again, in order,
+// from that run's last detections. The runs before decide, so the results still do not depend on the
+// thread count.
+size_t relink_runs(const Detector& detector, const FrameSource& source, const TrackOptions& options, double fps,
+                   size_t run_frames, TrackedFrames& out) {
+  size_t searches = 0;
+  std::atomic<size_t> ignored{0};
+  FrameReader reader(source, detector.background().size(), nullptr);
+  for (size_t begin = run_frames; begin < out.detections.size(); begin += run_frames) {
+    WindowPredictor before;
+    for (size_t i = begin - std::min(begin, size_t{16}); i < begin; ++i) before.observe(out.detections[i]);
+    const auto first = std::find_if(out.detections.begin() + static_cast<long>(begin), out.detections.end(),
+                                    [](const Detection& d) { return d.found; });
+    if (!before.last || first == out.detections.end()) continue;
+    const auto prediction = before.predict(first->t_s, fps);
+    const auto area = before.typical_area();
+    const bool continues = prediction && area && first->area_px > *area / 3 && first->area_px < 3 * *area &&
+                           cv::norm(cv::Point2d(first->x_px, first->y_px) - prediction->second) <
+                               std::max(prediction->first.width, prediction->first.height);
+    if (continues || !prediction) continue;
+    const size_t end = std::min(out.detections.size(), begin + run_frames);
+    searches += track_run(detector, reader, source, options, fps, begin, end, out, ignored, before);
+  }
+  return searches;
 }
 
 // All frames, in runs of kRunFrames tracked independently (each starts with a whole-frame search) by
@@ -405,6 +450,7 @@ TrackedFrames track_frames(const FrameSource& source, const Detector& detector, 
   }, threads);
   if (reporter.joinable()) reporter.join();
   if (failure) std::rethrow_exception(failure);
+  if (options.search_window) full_searches += relink_runs(detector, source, options, fps, kRunFrames, out);
   if (options.progress) options.progress(n, n);
   out.full_frame_searches = full_searches;
   return out;

@@ -90,8 +90,11 @@ class Detector {
   // region is converted. A raw reference is a quarter of the memory of a float one.
   Detector(cv::Mat background, DetectOptions options, double full_scale = 255.0);
   // `window`: search only there (empty: the whole frame). `predicted`: prefer the blob nearest to it.
+  // `expected_area` (px, the track's particle): among blobs of about that size (a third to three times)
+  // the nearest to the prediction is taken, so that a hand or a person in view does not take its place.
   Detection detect(const cv::Mat& frame, const std::optional<cv::Rect>& window = std::nullopt,
-                   const std::optional<cv::Point2d>& predicted = std::nullopt) const;
+                   const std::optional<cv::Point2d>& predicted = std::nullopt,
+                   std::optional<double> expected_area = std::nullopt) const;
   // The rows detect() reads for a search in `window` (empty: the whole frame): the window's rows, whole
   // (the light gain is sampled across them). A source may decode only these (FrameSource::read_rows).
   std::vector<cv::Range> rows_needed(const std::optional<cv::Rect>& window) const;
@@ -105,7 +108,8 @@ class Detector {
   };
   static constexpr int kCoarse = 4;  // block size of the low-resolution whole-frame search
   std::optional<CoarseHit> coarse_search(const cv::Mat& frame, const cv::Rect& region,
-                                         const std::optional<cv::Point2d>& predicted) const;
+                                         const std::optional<cv::Point2d>& predicted,
+                                         std::optional<double> expected_area) const;
   cv::Rect search_region(const std::optional<cv::Rect>& window) const;
   cv::Mat region_as_float(const cv::Mat& frame, const cv::Rect& region) const;
   // Grey levels (8-bit units) per pixel value: 1 for float frames, 255 / full scale for raw ones.
