@@ -1,6 +1,7 @@
 cor_add_test(test_tracker_units SOURCES test_frame_source.cpp test_detect.cpp test_ballistic.cpp test_synth.cpp
              LIBS tracker opencv_imgcodecs)
 cor_add_test(test_tracker_truth SOURCES test_ground_truth.cpp LIBS tracker)
+cor_add_test(test_tracker_realistic SOURCES test_realistic.cpp LIBS tracker)
 cor_add_test(test_tracker_cli SOURCES test_cli.cpp LIBS tracker opencv_imgcodecs)
 # The tests write images and videos with OpenCV directly (the library reads them through its plugin).
 # Camera files and video (Photron MRAW, VideoCapture, multi-page TIFF), when present.

@@ -130,7 +130,11 @@ TEST(GroundTruth, ScaleFromDiameterAndFixedGravity) {
   s.options.diameter_mm = 4.0;
   Outcome o = run(s, "diameter");
   ASSERT_TRUE(o.result.scale.diameter_mm_per_px.has_value());
-  EXPECT_EQ(o.result.scale.used_from, "diameter");
+  // A blob's diameter is biased by lighting on real footage; the gravity scale, when known to 0.3%,
+  // is used before it (TrackOptions: scale_from automatic).
+  const auto& g = o.result.scale;
+  const bool gravity_precise = g.gravity_mm_per_px && *g.gravity_std_mm_per_px < 0.003 * *g.gravity_mm_per_px;
+  EXPECT_EQ(o.result.scale.used_from, gravity_precise ? "gravity" : "diameter");
   // The blob's second-moment diameter is sub-pixel accurate: the scale within 1%.
   EXPECT_NEAR(*o.result.scale.diameter_mm_per_px / 0.1, 1.0, 0.01);
   s.options.accel_fixed_to_g = true;

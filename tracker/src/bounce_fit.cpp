@@ -13,22 +13,26 @@ struct Linear {
   std::vector<std::vector<double>> residuals_by_side;  // in time order
 };
 
-// sqrt((1 + rho) / (1 - rho)) for the pooled lag-one autocorrelation rho of the residuals, when rho is
-// above two of its standard errors under independence (2 / sqrt(n)); 1 otherwise; at most 5.
+// sqrt(n / n_eff): how much fewer independent points the residuals are worth when they follow each
+// other (each flight's own autocorrelation, pooled over the lags 1..L with Bartlett's taper,
+// L = sqrt(n)): n_eff = n / (1 + 2 sum_k (1 - k/(L+1)) rho_k). At least 1, at most 5.
 double correlation_factor(const std::vector<std::vector<double>>& sides) {
-  double lagged = 0, squares = 0;
+  double squares = 0;
   size_t n = 0;
   for (const auto& r : sides) {
-    for (size_t i = 0; i < r.size(); ++i) {
-      squares += r[i] * r[i];
-      if (i + 1 < r.size()) lagged += r[i] * r[i + 1];
-    }
+    for (double v : r) squares += v * v;
     n += r.size();
   }
-  if (n < 4 || !(squares > 0)) return 1.0;
-  const double rho = std::min(0.92, lagged / squares);
-  if (rho <= 2 / std::sqrt(static_cast<double>(n))) return 1.0;
-  return std::sqrt((1 + rho) / (1 - rho));
+  if (n < 6 || !(squares > 0)) return 1.0;
+  const size_t lags = static_cast<size_t>(std::sqrt(static_cast<double>(n)));
+  double sum = 0;
+  for (size_t k = 1; k <= lags; ++k) {
+    double lagged = 0;
+    for (const auto& r : sides)
+      for (size_t i = 0; i + k < r.size(); ++i) lagged += r[i] * r[i + k];
+    sum += (1 - static_cast<double>(k) / static_cast<double>(lags + 1)) * lagged / squares;
+  }
+  return std::clamp(std::sqrt(std::max(0.0, 1 + 2 * sum)), 1.0, 5.0);
 }
 
 int linear_count(BounceAccel accel) { return accel == BounceAccel::separate ? 5 : accel == BounceAccel::shared ? 4 : 3; }

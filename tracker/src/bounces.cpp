@@ -233,6 +233,25 @@ BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_se
 }  // namespace
 
 namespace {
+// The particle falls less than a pixel in the first milliseconds after its release, so the frames that
+// stay put run past it. The first flight starts from rest: its fit's vertex (dy/dt = 0) is the release.
+// Frames held after it are in flight.
+void refine_release(std::vector<Detection>& dets, TrajectoryAnalysis& result) {
+  if (!result.release_frame || result.bounces.empty() || !result.bounces.front().fitted) return;
+  const BounceMeasurement& first = result.bounces.front();
+  if (first.segment_before != 0 || !(first.accel_px_s2 > 0)) return;
+  const double t_vertex = first.t_impact_s - first.v_impact_px_s / first.accel_px_s2;
+  double t_first_held = 1e300, t_last_held = -1e300;
+  for (const auto& d : dets)
+    if (d.phase == Phase::held) t_first_held = std::min(t_first_held, d.t_s), t_last_held = std::max(t_last_held, d.t_s);
+  if (!(t_vertex > t_first_held && t_vertex < t_last_held)) return;
+  result.release_t_s = t_vertex;
+  for (auto& d : dets)
+    if (d.phase == Phase::held && d.t_s > t_vertex) d.phase = Phase::flight;
+  for (const auto& d : dets)
+    if (d.phase == Phase::held) result.release_frame = d.frame;
+}
+
 // A bounce fit whose residuals are far above the others' joins flights that are not two ballistic arcs
 // around one contact (missed contacts of tiny bounces, a rolling particle): it measures nothing.
 void reject_poor_fits(std::vector<BounceMeasurement>& bounces) {
@@ -297,6 +316,7 @@ TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const Analys
     result.bounces.push_back(b);
   }
   reject_poor_fits(result.bounces);
+  refine_release(dets, result);
   for (size_t s = 0; s < result.segments.size(); ++s) {
     const auto& fit = result.segments[s].fit;
     if (fit && fit->rms_px > std::max(1.0, 0.02 * result.diameter_px.value_or(0.0)))

@@ -98,6 +98,7 @@ nlohmann::json summary_json(const TrackResult& r) {
   j["diameter_px"] = optional_json(r.analysis.diameter_px);
   auto frame_json = [](const std::optional<long>& f) { return f ? nlohmann::json(*f) : nlohmann::json(); };
   j["release_frame"] = frame_json(r.analysis.release_frame);
+  j["release_t_s"] = optional_json(r.analysis.release_t_s);
   j["rest_frame"] = frame_json(r.analysis.rest_frame);
   j["end_frame"] = frame_json(r.analysis.end_frame);
   j["scale"] = {{"used_mm_per_px", r.scale.used_mm_per_px},

@@ -49,6 +49,7 @@ struct TrajectoryAnalysis {
   std::optional<double> contact_y_px;  // centre height at the first measured contact, image y
   std::optional<double> diameter_px;   // median over clean frames
   std::optional<long> release_frame;   // the last frame held at rest before the release
+  std::optional<double> release_t_s;   // the release, from the first flight's vertex when it starts at rest
   std::optional<long> rest_frame;      // the first frame at rest after the motion
   std::optional<long> end_frame;       // the last frame of the motion
   std::vector<std::string> warnings;

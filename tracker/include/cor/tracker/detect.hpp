@@ -69,7 +69,7 @@ struct DetectOptions {
   bool compensate_flicker = true;  // divide each frame by its light gain relative to the reference
   std::optional<double> plate_y_px;  // image row of the plate surface; empty: found or none
   std::optional<cv::Rect> roi;       // search only here (pixels; the plate is looked for here too)
-  double plate_margin_px = 1.5;      // a blob this close to the plate counts as touching it
+  double plate_margin_px = 4.0;      // a blob this close to the plate counts as touching it
   // A whole frame is searched at 4x4-block resolution first. When that finds nothing, the search is
   // repeated at full resolution (for particles too small for the blocks) unless this is false: a quick
   // look for particles of at least 16 px across, with no whole-frame images made.
