@@ -28,15 +28,24 @@ find_package(Threads REQUIRED)
 
 include(cmake/CorHelpers.cmake)
 
+# The LAMMPS plugin (lammps/CMakeLists.txt) takes our libraries in whole: position-independent code then.
+if(COR_LAMMPS_PLUGIN_SOURCE)
+  set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+endif()
+
 add_subdirectory(common)
-# Modules; each is optional until it exists (they arrive issue by issue).
+# Modules; each is optional until it exists (they arrive issue by issue). lammps/ is also optional on the
+# machine: on when LAMMPS and its headers are found (scripts/setup_lammps.sh).
 set(COR_SKIP_MODULES "" CACHE STRING "Modules not to build (e.g. cfd)")
-foreach(module tracker fitting dem cfd)
+foreach(module tracker fitting dem cfd lammps)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt AND NOT module IN_LIST COR_SKIP_MODULES)
     add_subdirectory(${module})
   endif()
 endforeach()
 add_subdirectory(apps/cor)
+if(TARGET cor_lammps_styles)
+  add_subdirectory(apps/cor-lammps)
+endif()
 
 if(COR_BUILD_BENCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)

@@ -22,6 +22,11 @@ if ((${#missing[@]})); then
   "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
 fi
 
+# LAMMPS (optional module lammps/, docs/lammps.md): Debian's lammps + liblammps-dev, OpenMPI, and the headers
+# of the GRANULAR package etc., which liblammps-dev does not ship, from the source package of exactly the
+# installed version, kept in a cache outside the tree. COR_NO_LAMMPS=1 skips all of it.
+"$here/scripts/setup_lammps.sh" || echo "setup: LAMMPS part skipped (see the message above); the lammps module will not be built" >&2
+
 jobs=$(nproc 2>/dev/null || echo 2)
 cmake -S "$here" -B "$build_dir" -DCMAKE_BUILD_TYPE=Release "$@" >/dev/null
 cmake --build "$build_dir" -j "$jobs"

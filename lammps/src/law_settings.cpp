@@ -1,0 +1,130 @@
+#include "law_settings.hpp"
+
+#include <cmath>
+#include <cstdlib>
+
+#include "cor/common/error.hpp"
+#include "cor/common/strings.hpp"
+#include "cor/dem/contact.hpp"
+#include "cor/fitting/materials.hpp"
+#include "cor/fitting/table.hpp"
+
+namespace cor::lammps {
+
+namespace {
+
+double number(const std::string& word, const std::string& what) {
+  char* end = nullptr;
+  const double v = std::strtod(word.c_str(), &end);
+  if (word.empty() || *end != '\0' || !std::isfinite(v)) throw Error(what + " must be a number, got '" + word + "'");
+  return v;
+}
+
+}  // namespace
+
+LawSettings parse_law_settings(const std::vector<std::string>& words, const std::string& style) {
+  LawSettings s;
+  auto value = [&](size_t& k, const std::string& keyword) -> const std::string& {
+    if (k + 1 >= words.size()) throw Error(style + ": keyword '" + keyword + "' needs a value");
+    return words[++k];
+  };
+  bool wall_e_given = false;
+  for (size_t k = 0; k < words.size(); ++k) {
+    const std::string& key = words[k];
+    if (key == "restitution") {
+      s.spec.kind = value(k, key);
+      if (s.spec.kind == "constant") {
+        s.spec.constant_e = number(value(k, "restitution constant"), style + ": restitution constant E");
+      } else if (s.spec.kind == "table") {
+        const std::string& file = value(k, "restitution table");
+        if (file != "default") s.spec.table = file;
+      } else if (s.spec.kind != "thornton") {
+        throw Error(style + ": restitution kind must be constant, table or thornton, got '" + s.spec.kind + "'");
+      }
+    } else if (key == "wall_e") {
+      s.spec.wall_constant_e = number(value(k, key), style + ": wall_e");
+      wall_e_given = true;
+    } else if (key == "materials_file") {
+      s.spec.materials_file = value(k, key);
+    } else if (key == "e_max") {
+      s.spec.low_speed.e_max = number(value(k, key), style + ": e_max");
+    } else if (key == "slow_speed") {
+      s.spec.low_speed.slow_speed_mps = number(value(k, key), style + ": slow_speed");
+    } else if (key == "tangential_damping") {
+      s.tangential_damping_ratio = number(value(k, key), style + ": tangential_damping");
+      if (s.tangential_damping_ratio < 0) throw Error(style + ": tangential_damping must be >= 0");
+    } else if (key == "bands") {
+      const std::string& how = value(k, key);
+      if (how != "exact" && how != "nearest") throw Error(style + ": bands must be exact or nearest, got '" + how + "'");
+      s.nearest_band = how == "nearest";
+    } else if (key == "temperature_atom") {
+      s.temperature_atom = value(k, key);
+    } else {
+      throw Error(style + ": unknown keyword '" + key + "'");
+    }
+  }
+  if (wall_e_given && s.spec.kind != "constant") throw Error(style + ": wall_e is for restitution constant only");
+  try {
+    s.spec.low_speed.validate();
+  } catch (const Error& e) {
+    throw Error(style + ": " + e.what());
+  }
+  return s;
+}
+
+TypeMaterials parse_type_materials(const std::vector<std::string>& words, int ntypes, const std::string& style) {
+  TypeMaterials t;
+  size_t k = 0;
+  for (; k < words.size() && words[k] != "temperature"; ++k) t.materials.push_back(words[k]);
+  if (static_cast<int>(t.materials.size()) != ntypes)
+    throw Error(style + ": pair_coeff * * needs one material per atom type (" + std::to_string(ntypes) +
+                " atom types, " + std::to_string(t.materials.size()) + " materials given)");
+  t.temperatures_K.assign(static_cast<size_t>(ntypes), 0.0);
+  if (k < words.size()) {
+    ++k;  // "temperature"
+    if (words.size() - k != static_cast<size_t>(ntypes))
+      throw Error(style + ": pair_coeff temperature needs one value per atom type (" + std::to_string(ntypes) +
+                  " atom types, " + std::to_string(words.size() - k) + " values given)");
+    for (int type = 0; type < ntypes; ++type, ++k) {
+      const double T = number(words[k], style + ": temperature of type " + std::to_string(type + 1));
+      if (T < 0) throw Error(style + ": temperature of type " + std::to_string(type + 1) + " must be >= 0 K");
+      t.temperatures_K[static_cast<size_t>(type)] = T;
+    }
+  }
+  return t;
+}
+
+std::shared_ptr<const dem::RestitutionModel> build_model(const LawSettings& settings, const TypeMaterials& types,
+                                                         const std::vector<std::string>& extra) {
+  std::vector<std::string> names = types.materials;
+  names.insert(names.end(), extra.begin(), extra.end());
+  return dem::make_restitution(settings.spec, names);
+}
+
+void check_table_fits(const LawSettings& settings, const TypeMaterials& types, const std::vector<std::string>& extra,
+                      bool has_temperature) {
+  if (settings.spec.kind != "table") return;
+  const fitting::CoefficientTable table = settings.spec.table ? fitting::CoefficientTable::load_json(*settings.spec.table)
+                                                              : fitting::CoefficientTable::thesis_default();
+  const std::string source = settings.spec.table ? settings.spec.table->string() : "the thesis's default table";
+  fitting::MaterialDatabase db = fitting::MaterialDatabase::bundled();
+  if (settings.spec.materials_file) db.merge(fitting::MaterialDatabase::load(*settings.spec.materials_file));
+  std::vector<std::string> partners = types.materials;
+  partners.insert(partners.end(), extra.begin(), extra.end());
+  for (const std::string& a : types.materials)
+    for (const std::string& b : partners) {
+      const double E_star = fitting::effective_modulus_GPa(db.get(a), db.get(b));
+      if (!settings.nearest_band && table.band_containing(E_star) < 0)
+        throw Error("the coefficient table " + source + " has no E* band holding " + a + "/" + b + " (E* = " +
+                    format_sig(E_star, 4) + " GPa); give another table, or 'bands nearest' to use the nearest band");
+      if (has_temperature && table.temperature_material_for(a, b).empty())
+        throw Error("a temperature is given but the coefficient table " + source +
+                    " has no temperature factor for " + a + " or " + b);
+    }
+}
+
+double damping_rate(double e, double m_eff_kg, double kn_N_per_m) {
+  return dem::damping_from_restitution(e, m_eff_kg, kn_N_per_m) / m_eff_kg;
+}
+
+}  // namespace cor::lammps
