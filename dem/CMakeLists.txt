@@ -6,6 +6,7 @@ add_library(dem
   src/contact.cpp
   src/freefall.cpp
   src/insertion.cpp
+  src/lammps_export.cpp
   src/restitution.cpp
   src/restitution_law.cpp
   src/neighbor.cpp

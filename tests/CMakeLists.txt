@@ -1,4 +1,4 @@
-foreach(module common tracker fitting dem cfd app)
+foreach(module common tracker fitting dem cfd app lammps)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt AND NOT module IN_LIST COR_SKIP_MODULES)
     add_subdirectory(${module})
   endif()

@@ -14,6 +14,7 @@
 #include "cor/common/strings.hpp"
 #include "cor/dem/case.hpp"
 #include "cor/dem/freefall.hpp"
+#include "cor/dem/lammps_export.hpp"
 #include "cor/dem/run.hpp"
 
 namespace {
@@ -151,6 +152,37 @@ void add_run(CLI::App& dem) {
   cmd->callback([o] { run_case_command(*o); });
 }
 
+struct ExportOptions {
+  std::string case_file, out;
+  bool quiet = false;
+};
+
+void run_export_lammps(const ExportOptions& o) {
+  if (cfd::is_cfd_case_file(o.case_file))
+    throw Error(o.case_file + ": a CFD-DEM case (gas section) does not map to LAMMPS");
+  const Case c = load_case(o.case_file);
+  LammpsExport result;
+  try {
+    result = export_lammps(c, o.out);
+  } catch (const Error& e) {
+    throw Error(o.case_file + ": " + e.what());
+  }
+  if (o.quiet) return;
+  for (const std::string& note : result.notes) std::printf("note: %s\n", note.c_str());
+  std::printf("%zu particles, dt %.6g s, %ld steps; wrote", c.setup.particles.size(), result.dt_s, result.steps);
+  for (const auto& f : result.files) std::printf(" %s", f.c_str());
+  std::printf("\nrun: cd %s && cor-lammps -in in.lammps   (or mpirun -np N cor-lammps -in in.lammps)\n", o.out.c_str());
+}
+
+void add_export_lammps(CLI::App& dem) {
+  auto o = std::make_shared<ExportOptions>();
+  CLI::App* cmd = dem.add_subcommand("export-lammps", "write a case as a LAMMPS deck for cor-lammps (docs/lammps.md)");
+  cmd->add_option("case", o->case_file, "case file (JSON, see docs/dem.md)")->required()->check(CLI::ExistingFile);
+  cmd->add_option("--out", o->out, "output folder: in.lammps, particles.data, the table")->required();
+  cmd->add_flag("--quiet", o->quiet, "print nothing");
+  cmd->callback([o] { run_export_lammps(*o); });
+}
+
 }  // namespace
 
 void register_dem(CLI::App& app) {
@@ -158,4 +190,5 @@ void register_dem(CLI::App& app) {
   dem->require_subcommand(1);
   add_freefall(*dem);
   add_run(*dem);
+  add_export_lammps(*dem);
 }

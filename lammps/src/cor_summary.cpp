@@ -13,6 +13,7 @@
 
 #include "atom.h"
 #include "comm.h"
+#include "cor/common/csv.hpp"
 #include "cor/common/files.hpp"
 #include "error.h"
 #include "fix_wall_gran_cor.hpp"
@@ -29,13 +30,14 @@ namespace cor::lammps {
 
 namespace {
 
-constexpr int kFields = 5;  // step, type_a, partner, impact speed, e
+constexpr int kFields = 7;  // step, id_a, id_b, type_a, partner, impact speed, e
 
 // Every rank's records on rank 0, sorted (the order does not depend on the number of ranks).
 std::vector<ContactRecord> gather_records(MPI_Comm world, int me, int nprocs, const std::vector<ContactRecord>& mine) {
   std::vector<double> packed;
   for (const ContactRecord& r : mine)
-    packed.insert(packed.end(), {static_cast<double>(r.step), static_cast<double>(r.type_a),
+    packed.insert(packed.end(), {static_cast<double>(r.step), static_cast<double>(r.id_a),
+                                 static_cast<double>(r.id_b), static_cast<double>(r.type_a),
                                  static_cast<double>(r.partner), r.impact_speed_mps, r.e});
   int count = static_cast<int>(packed.size());
   std::vector<int> counts(static_cast<size_t>(nprocs)), offsets(static_cast<size_t>(nprocs));
@@ -46,11 +48,11 @@ std::vector<ContactRecord> gather_records(MPI_Comm world, int me, int nprocs, co
   MPI_Gatherv(packed.data(), count, MPI_DOUBLE, all.data(), counts.data(), offsets.data(), MPI_DOUBLE, 0, world);
   std::vector<ContactRecord> records;
   for (size_t k = 0; k + kFields <= all.size(); k += kFields)
-    records.push_back({static_cast<long long>(all[k]), static_cast<int>(all[k + 1]), static_cast<int>(all[k + 2]),
-                       all[k + 3], all[k + 4]});
+    records.push_back({static_cast<long long>(all[k]), static_cast<long long>(all[k + 1]),
+                       static_cast<long long>(all[k + 2]), static_cast<int>(all[k + 3]), static_cast<int>(all[k + 4]),
+                       all[k + 5], all[k + 6]});
   std::sort(records.begin(), records.end(), [](const ContactRecord& a, const ContactRecord& b) {
-    return std::tie(a.step, a.type_a, a.partner, a.impact_speed_mps, a.e) <
-           std::tie(b.step, b.type_a, b.partner, b.impact_speed_mps, b.e);
+    return std::tie(a.step, a.id_a, a.id_b, a.partner) < std::tie(b.step, b.id_a, b.id_b, b.partner);
   });
   return records;
 }
@@ -88,7 +90,7 @@ void CorSummary::command(int narg, char** arg) {
   const std::string contacts_path = narg == 3 ? arg[2] : "";
 
   std::vector<ContactRecord> mine;
-  std::vector<std::string> partners;  // wall materials by index
+  std::vector<std::string> partners;  // wall fix IDs by index
   if (auto* pair = dynamic_cast<PairGranCor*>(force->pair)) mine = pair->records();
   int wall_index = 0;
   for (int k = 0; k < modify->nfix; ++k)
@@ -97,7 +99,7 @@ void CorSummary::command(int narg, char** arg) {
         r.partner = -1 - wall_index;
         mine.push_back(r);
       }
-      partners.push_back(wall->wall_material());
+      partners.push_back(wall->id);
       ++wall_index;
     }
   const std::vector<ContactRecord> records = gather_records(world, comm->me, comm->nprocs, mine);
@@ -125,16 +127,21 @@ void CorSummary::command(int narg, char** arg) {
   if (!contacts_path.empty()) j["first_overlap_e"]["file"] = contacts_path;
   try {
     if (!contacts_path.empty()) {
-      std::ostringstream csv;
-      csv.precision(17);
-      csv << "step,type_a,partner,impact_speed_mps,e\n";
+      // type_b 0 and the wall fix's ID in `wall` for a wall contact
+      CsvWriter csv({"step", "id_a", "id_b", "type_a", "type_b", "wall", "impact_speed_mps", "e"});
+      auto exact = [](double v) {
+        std::ostringstream o;
+        o.precision(17);
+        o << v;
+        return o.str();
+      };
       for (const ContactRecord& r : records) {
-        csv << r.step << ',' << r.type_a << ',';
-        if (r.partner < 0) csv << "wall:" << partners[static_cast<size_t>(-1 - r.partner)];
-        else csv << r.partner;
-        csv << ',' << r.impact_speed_mps << ',' << r.e << '\n';
+        const bool wall = r.partner < 0;
+        csv.add_row({std::to_string(r.step), std::to_string(r.id_a), std::to_string(r.id_b), std::to_string(r.type_a),
+                     std::to_string(wall ? 0 : r.partner), wall ? partners[static_cast<size_t>(-1 - r.partner)] : "",
+                     exact(r.impact_speed_mps), exact(r.e)});
       }
-      write_file_atomic(contacts_path, csv.str());
+      csv.save(contacts_path);
     }
     write_file_atomic(summary_path, j.dump(2) + "\n");
   } catch (const std::exception& e) {

@@ -23,12 +23,13 @@ constexpr int kXPlane = 0, kYPlane = 1, kZPlane = 2;  // FixWallGran's wallstyle
 WallArguments::WallArguments(LAMMPS* lmp, int narg, char** arg) {
   const std::string usage =
       "fix wall/gran/cor needs: KN KT MU material NAME xplane|yplane|zplane LO HI [tangential_damping R]";
-  if (narg < 11 || std::strcmp(arg[6], "material") != 0) lmp->error->all(FLERR, usage);
+  if (narg < 9 || std::strcmp(arg[6], "material") != 0) lmp->error->all(FLERR, usage);
   material = arg[7];
   const std::string wall = arg[8];
   if (wall != "xplane" && wall != "yplane" && wall != "zplane")
     lmp->error->all(FLERR, "fix wall/gran/cor: only plane walls (xplane, yplane, zplane) are supported, got '" +
                                wall + "'");
+  if (narg < 11) lmp->error->all(FLERR, usage);
   for (int k = 11; k < narg; ++k) {
     const std::string key = arg[k];
     if (key == "tangential_damping" && k + 1 < narg) {
@@ -123,7 +124,8 @@ void FixWallGranCor::post_force(int) {
       }
       h[kE] = e;
       h[kGamma] = damping_rate(e, m_eff, kn);
-      records_.push_back({static_cast<long long>(update->ntimestep), type[i], -1 - wall_index_, impact.normal_speed_mps, e});
+      records_.push_back({static_cast<long long>(update->ntimestep), static_cast<long long>(atom->tag[i]), 0, type[i],
+                          -1 - wall_index_, impact.normal_speed_mps, e});
     }
     // LAMMPS's own hooke/history wall force with this contact's damping.
     gamman = h[kGamma];

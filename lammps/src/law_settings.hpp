@@ -48,6 +48,8 @@ double damping_rate(double e, double m_eff_kg, double kn_N_per_m);
 // One first overlap: what the per-contact record holds.
 struct ContactRecord {
   long long step = 0;
+  long long id_a = 0;      // the particle's atom ID
+  long long id_b = 0;      // the other particle's atom ID (0 for a wall)
   int type_a = 0;          // the particle's atom type
   int partner = 0;         // the other particle's type, or -1 - (wall fix index) for a wall
   double impact_speed_mps = 0;

@@ -116,7 +116,8 @@ void PairGranCor::first_overlap(int i, int j, double vn, double r_eff, double m_
   history[kGamma] = damping_rate(e, m_eff, kn);
   const int nlocal = atom->nlocal;
   if (force->newton_pair || j < nlocal || atom->tag[i] < atom->tag[j])  // each contact once over all ranks
-    records_.push_back({static_cast<long long>(update->ntimestep), atom->type[i], atom->type[j], impact.normal_speed_mps, e});
+    records_.push_back({static_cast<long long>(update->ntimestep), static_cast<long long>(atom->tag[i]),
+                        static_cast<long long>(atom->tag[j]), atom->type[i], atom->type[j], impact.normal_speed_mps, e});
 }
 
 void PairGranCor::compute(int eflag, int vflag) {
