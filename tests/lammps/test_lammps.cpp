@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -16,7 +17,10 @@
 
 #include "cor/common/csv.hpp"
 #include "cor/common/files.hpp"
+#include "cor/dem/case.hpp"
 #include "cor/dem/freefall.hpp"
+#include "cor/dem/lammps_export.hpp"
+#include "cor/dem/run.hpp"
 #include "cor/dem/restitution.hpp"
 #include "cor/fitting/table.hpp"
 #include "temp_path.hpp"
@@ -32,12 +36,15 @@ struct LammpsRun {
   std::string output;  // screen output (LAMMPS's messages)
 };
 
-// cor-lammps on `ranks` MPI ranks in `dir` with `deck` as its input.
+// cor-lammps on `ranks` MPI ranks in `dir` with `deck` as its input; ranks 0: without mpirun (a singleton
+// MPI process, quicker to start).
 LammpsRun run_lammps(const fs::path& dir, const std::string& deck, int ranks) {
   cor::write_file_atomic(dir / "in.test", deck);
-  const std::string command = "cd '" + dir.string() + "' && " + std::string(COR_MPIEXEC) +
-                              " --allow-run-as-root --oversubscribe -np " + std::to_string(ranks) + " " +
-                              COR_LAMMPS_EXE + " -in in.test -log none > screen.txt 2>&1";
+  const std::string launcher = ranks > 0 ? std::string(COR_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " +
+                                               std::to_string(ranks) + " "
+                                         : std::string();
+  const std::string command = "cd '" + dir.string() + "' && " + launcher + COR_LAMMPS_EXE +
+                              " -in in.test -log none > screen.txt 2>&1";
   const int status = std::system(command.c_str());
   LammpsRun r;
   r.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -270,24 +277,41 @@ std::string error_deck(int ntypes, const std::string& pair_style, const std::str
   return d.str();
 }
 
-void expect_error(const std::string& name, const std::string& deck, const std::string& message) {
-  const fs::path dir = cor::test::fresh_dir("lammps_error_" + name);
-  const LammpsRun r = run_lammps(dir, deck, 1);
-  EXPECT_NE(r.status, 0) << name;
-  EXPECT_NE(r.output.find("ERROR"), std::string::npos) << r.output;
-  EXPECT_NE(r.output.find(message), std::string::npos) << "expected '" << message << "' in:\n" << r.output;
-}
+// The error decks start at once (each LAMMPS start-up mostly waits for MPI), then each is checked.
+class ErrorDecks {
+ public:
+  void add(const std::string& name, const std::string& deck, const std::string& message) {
+    const fs::path dir = cor::test::fresh_dir("lammps_error_" + name);
+    runs_.push_back({name, message, std::async(std::launch::async, [dir, deck] { return run_lammps(dir, deck, 0); })});
+  }
+  void check() {
+    for (auto& [name, message, future] : runs_) {
+      const LammpsRun r = future.get();
+      EXPECT_NE(r.status, 0) << name;
+      EXPECT_NE(r.output.find("ERROR"), std::string::npos) << r.output;
+      EXPECT_NE(r.output.find(message), std::string::npos) << "expected '" << message << "' in:\n" << r.output;
+    }
+  }
+
+ private:
+  struct Pending {
+    std::string name, message;
+    std::future<LammpsRun> result;
+  };
+  std::vector<Pending> runs_;
+};
 
 TEST(LammpsErrors, DecksThatDoNotFitTheirTableOrMaterialsAreRefusedByName) {
+  ErrorDecks decks;
   const std::string table = "gran/cor 1e4 NULL 0.3 restitution table default";
-  expect_error("count", error_deck(2, table, "* * glass"), "one material per atom type (2 atom types, 1 materials given)");
-  expect_error("unknown", error_deck(1, table, "* * unobtanium"), "unknown material 'unobtanium'");
-  expect_error("wall_unknown", error_deck(1, table, "* * glass", "adamantium"), "unknown material 'adamantium'");
-  expect_error("temperature", error_deck(1, table, "* * steel temperature 400"),
+  decks.add("count", error_deck(2, table, "* * glass"), "one material per atom type (2 atom types, 1 materials given)");
+  decks.add("unknown", error_deck(1, table, "* * unobtanium"), "unknown material 'unobtanium'");
+  decks.add("wall_unknown", error_deck(1, table, "* * glass", "adamantium"), "unknown material 'adamantium'");
+  decks.add("temperature", error_deck(1, table, "* * steel temperature 400"),
                "has no temperature factor for steel or steel");
-  expect_error("temperature_count", error_deck(2, table, "* * glass steel temperature 400"),
+  decks.add("temperature_count", error_deck(2, table, "* * glass steel temperature 400"),
                "temperature needs one value per atom type (2 atom types, 1 values given)");
-  expect_error("missing_table", error_deck(1, "gran/cor 1e4 NULL 0.3 restitution table no_such_table.json", "* * glass"),
+  decks.add("missing_table", error_deck(1, "gran/cor 1e4 NULL 0.3 restitution table no_such_table.json", "* * glass"),
                "no_such_table.json");
   // A table fitted on stiff pairs only: glass on glass (E* 38.9 GPa) and on steel (57 GPa) lie outside it.
   const fs::path dir = cor::test::fresh_dir("lammps_error_band_table");
@@ -296,14 +320,82 @@ TEST(LammpsErrors, DecksThatDoNotFitTheirTableOrMaterialsAreRefusedByName) {
   stiff.bands[0].E_star_lo_GPa = 100;
   stiff.bands[0].E_star_hi_GPa = 400;
   stiff.save_json(dir / "stiff.json");
-  expect_error("band", error_deck(1, "gran/cor 1e4 NULL 0.3 restitution table " + (dir / "stiff.json").string(), "* * glass"),
+  decks.add("band", error_deck(1, "gran/cor 1e4 NULL 0.3 restitution table " + (dir / "stiff.json").string(), "* * glass"),
                "has no E* band holding glass/glass");
-  expect_error("keyword", error_deck(1, "gran/cor 1e4 NULL 0.3 restitution table default e_maxx 0.9", "* * glass"),
+  decks.add("keyword", error_deck(1, "gran/cor 1e4 NULL 0.3 restitution table default e_maxx 0.9", "* * glass"),
                "unknown keyword 'e_maxx'");
-  expect_error("wall_style", "units si\natom_style sphere\nregion box block 0 0.01 0 0.01 0 0.01 units box\n"
+  decks.add("wall_style", "units si\natom_style sphere\nregion box block 0 0.01 0 0.01 0 0.01 units box\n"
                "create_box 1 box\npair_style gran/cor 1e4 NULL 0.3\npair_coeff * * glass\n"
                "fix w all wall/gran/cor 1e4 NULL 0.3 material steel zcylinder 0.01\n",
                "only plane walls (xplane, yplane, zplane) are supported, got 'zcylinder'");
+  decks.check();
+}
+
+// --- the same case on either engine ----------------------------------------------------------------------------
+
+// 64 glass beads poured into a steel box with the dynamic law (e capped at 0.9 so that they settle within
+// 0.6 s), damping at the half step as LAMMPS does.
+nlohmann::json small_case() {
+  return nlohmann::json::parse(R"({
+    "domain": {"lo": [0, 0, 0], "hi": [0.02, 0.02, 0.1]},
+    "walls": [{"type": "box", "lo": [0, 0, 0], "hi": [0.02, 0.02, 0.1], "open_top": true, "material": "steel"}],
+    "particles": [{"insert": "lattice", "spacing_m": 0.0045, "region_lo": [0.002, 0.002, 0.004],
+                   "region_hi": [0.018, 0.018, 0.024],
+                   "perturbation": {"generator": "mt19937", "amplitude_m": [0.0003, 0.0003, 0.0003], "seed": 3},
+                   "diameter_m": 0.003, "density_kg_m3": 2500, "material": "glass"}],
+    "contact": {"kn_N_per_m": 2000, "mu": 0.3, "damping_at_half_step": true},
+    "restitution": {"kind": "table", "e_max": 0.9},
+    "time": {"dt_s": 1e-5, "duration_s": 0.6},
+    "neighbor": {"skin_m": 0.0006},
+    "output": {"series_every": 5000, "snapshots": false}
+  })");
+}
+
+TEST(LammpsExport, ExportedCaseSettlesAsCorDemRunOnOneAndTwoRanks) {
+  using namespace cor::dem;
+  const fs::path dir = cor::test::fresh_dir("lammps_export_case");
+  Case c = case_from_json(small_case(), dir, "small");
+  export_lammps(c, dir / "deck");
+  c.setup.threads = 1;
+  c.setup_threads_auto = false;
+  RunOptions options;
+  options.out_dir = dir / "dem";
+  options.progress = false;
+  const auto dem_summary = run_case(c, options);
+  const double z_dem = dem_summary["final_mean_z_m"].get<double>();
+
+  RestitutionSpec spec;
+  spec.kind = "table";
+  spec.low_speed.e_max = 0.9;
+  const auto law = make_restitution(spec, {"glass", "steel"});
+  for (int ranks : {1, 2}) {
+    SCOPED_TRACE(std::to_string(ranks) + " rank(s)");
+    const fs::path run_dir = dir / ("lammps_" + std::to_string(ranks));
+    fs::create_directories(run_dir);
+    for (const auto& f : fs::directory_iterator(dir / "deck")) fs::copy_file(f.path(), run_dir / f.path().filename());
+    const LammpsRun r = run_lammps(run_dir, cor::read_text_file(run_dir / "in.lammps"), ranks);
+    ASSERT_EQ(r.status, 0) << r.output;
+    const auto summary = nlohmann::json::parse(cor::read_text_file(run_dir / "summary.json"));
+    for (const char* key : {"particles", "steps", "wall_s", "particle_steps_per_s", "final_mean_z_m", "final_max_z_m"})
+      EXPECT_TRUE(summary.contains(key)) << key;
+    EXPECT_EQ(summary["particles"].get<long>(), dem_summary["particles"].get<long>());
+    EXPECT_EQ(summary["steps"].get<long>(), dem_summary["steps"].get<long>());
+    // The settled bed's mean height. Round-off grows in a many-body run, so the two engines' beds differ
+    // in detail: with 64 beads one bead resting a layer higher moves the mean by d / 64 (1.6%). Allowed:
+    // two such beads. (The 1% criterion on the 7840-bead peer case is bench/lammps/peer_settle.sh's.)
+    EXPECT_NEAR(summary["final_mean_z_m"].get<double>(), z_dem, 2 * 0.003 / 64);
+    // Every contact's e is the law's at its own impact speed for its pair of materials.
+    const cor::CsvTable t = cor::read_csv(run_dir / "contacts.csv");
+    ASSERT_GT(t.size(), 100u);
+    const size_t speed = t.column("impact_speed_mps"), e = t.column("e"), wall = t.column("wall");
+    for (size_t row = 0; row < t.size(); ++row) {
+      ImpactInfo impact;
+      impact.normal_speed_mps = t.number(row, speed);
+      impact.partner_is_wall = !t.field(row, wall).empty();
+      impact.material_b = impact.partner_is_wall ? 1 : 0;
+      ASSERT_NEAR(t.number(row, e), law->coefficient(impact), 1e-14) << t.where(row);
+    }
+  }
 }
 
 }  // namespace
