@@ -1,5 +1,6 @@
 #include "fix_wall_gran_cor.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <exception>
@@ -9,6 +10,7 @@
 #include "force.h"
 #include "modify.h"
 #include "pair_gran_cor.hpp"
+#include "style_errors.hpp"
 #include "update.h"
 #include "utils.h"
 
@@ -108,24 +110,15 @@ void FixWallGranCor::post_force(int) {
     const double m_eff = rmass[i];
     if (h[kE] <= 0) {  // first overlap: e from the law at this contact's normal approach speed
       const double vn = -(v[i][0] * d[0] + v[i][1] * d[1] + v[i][2] * d[2]) / std::sqrt(rsq);
-      dem::ImpactInfo impact;
-      impact.normal_speed_mps = vn > 0 ? vn : 0;
-      impact.material_a = type[i] - 1;
-      impact.material_b = ntypes;  // the wall's material follows the types' in the model
-      impact.temperature_a_K = impact.temperature_b_K = pair_->temperature(i);
-      impact.reduced_radius_m = radius[i];
-      impact.reduced_mass_kg = m_eff;
-      impact.partner_is_wall = true;
-      double e = 0;
-      try {
-        e = model_->coefficient(impact);
-      } catch (const std::exception& ex) {
-        error->one(FLERR, std::string("fix wall/gran/cor: ") + ex.what());
-      }
-      h[kE] = e;
-      h[kGamma] = damping_rate(e, m_eff, kn);
+      // the wall's material follows the types' in the model; the wall takes the particle's temperature
+      const double T = pair_->temperature(i);
+      const Partners partners{type[i] - 1, ntypes, T, T, true};
+      const ContactDamping damping =
+          damping_or_error(error, "fix wall/gran/cor", *model_, impact_of(vn, partners, radius[i], m_eff), kn);
+      h[kE] = damping.e;
+      h[kGamma] = damping.gamma_n;
       records_.push_back({static_cast<long long>(update->ntimestep), static_cast<long long>(atom->tag[i]), 0, type[i],
-                          -1 - wall_index_, impact.normal_speed_mps, e});
+                          -1 - wall_index_, std::max(vn, 0.0), damping.e});
     }
     // LAMMPS's own hooke/history wall force with this contact's damping.
     gamman = h[kGamma];

@@ -123,8 +123,24 @@ void check_table_fits(const LawSettings& settings, const TypeMaterials& types, c
     }
 }
 
-double damping_rate(double e, double m_eff_kg, double kn_N_per_m) {
-  return dem::damping_from_restitution(e, m_eff_kg, kn_N_per_m) / m_eff_kg;
+dem::ImpactInfo impact_of(double normal_speed_mps, const Partners& partners, double r_eff_m, double m_eff_kg) {
+  dem::ImpactInfo impact;
+  impact.normal_speed_mps = normal_speed_mps;
+  impact.material_a = partners.material_a;
+  impact.material_b = partners.material_b;
+  impact.temperature_a_K = partners.temperature_a_K;
+  impact.temperature_b_K = partners.temperature_b_K;
+  impact.reduced_radius_m = r_eff_m;
+  impact.reduced_mass_kg = m_eff_kg;
+  impact.partner_is_wall = partners.wall;
+  return impact;
+}
+
+ContactDamping contact_damping(const dem::RestitutionModel& model, dem::ImpactInfo impact, double kn_N_per_m) {
+  if (!(impact.normal_speed_mps > 0)) impact.normal_speed_mps = 0;
+  const double e = model.coefficient(impact);
+  const double m_eff = impact.reduced_mass_kg;
+  return {e, dem::damping_from_restitution(e, m_eff, kn_N_per_m) / m_eff};
 }
 
 }  // namespace cor::lammps

@@ -41,9 +41,22 @@ std::shared_ptr<const dem::RestitutionModel> build_model(const LawSettings& sett
 void check_table_fits(const LawSettings& settings, const TypeMaterials& types, const std::vector<std::string>& extra,
                       bool has_temperature);
 
-// The normal damping rate gamma_n = eta_n / m_eff (LAMMPS's gran/hooke convention: F = m_eff gamma_n v_n) of a
-// contact with restitution e, through the DEM's damping-from-e (Eq. 48).
-double damping_rate(double e, double m_eff_kg, double kn_N_per_m);
+// What a contact keeps from its first overlap: e from the model for this impact (a negative normal speed, a
+// contact starting while separating, counts as 0) and the normal damping rate gamma_n = eta_n / m_eff
+// (LAMMPS's gran/hooke convention, F = m_eff gamma_n v_n) through the DEM's damping-from-e (Eq. 48), with
+// m_eff = impact.reduced_mass_kg. The one path of the pair and the wall. Throws cor::Error from the law.
+struct ContactDamping {
+  double e = 0, gamma_n = 0;
+};
+ContactDamping contact_damping(const dem::RestitutionModel& model, dem::ImpactInfo impact, double kn_N_per_m);
+
+// The impact as the model sees it: materials are indices into build_model's names (type - 1; a wall's is ntypes).
+struct Partners {
+  int material_a = 0, material_b = 0;
+  double temperature_a_K = 0, temperature_b_K = 0;
+  bool wall = false;
+};
+dem::ImpactInfo impact_of(double normal_speed_mps, const Partners& partners, double r_eff_m, double m_eff_kg);
 
 // One first overlap: what the per-contact record holds.
 struct ContactRecord {

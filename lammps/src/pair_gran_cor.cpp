@@ -1,5 +1,8 @@
 #include "pair_gran_cor.hpp"
 
+#include "style_errors.hpp"
+
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <exception>
@@ -98,26 +101,15 @@ double PairGranCor::single(int, int, int, int, double, double, double, double&) 
 }
 
 void PairGranCor::first_overlap(int i, int j, double vn, double r_eff, double m_eff, double* history) {
-  dem::ImpactInfo impact;
-  impact.normal_speed_mps = vn > 0 ? vn : 0;
-  impact.material_a = atom->type[i] - 1;
-  impact.material_b = atom->type[j] - 1;
-  impact.temperature_a_K = temperature(i);
-  impact.temperature_b_K = temperature(j);
-  impact.reduced_radius_m = r_eff;
-  impact.reduced_mass_kg = m_eff;
-  double e = 0;
-  try {
-    e = model_->coefficient(impact);
-  } catch (const std::exception& ex) {
-    error->one(FLERR, std::string("pair gran/cor: ") + ex.what());
-  }
-  history[kE] = e;
-  history[kGamma] = damping_rate(e, m_eff, kn);
-  const int nlocal = atom->nlocal;
-  if (force->newton_pair || j < nlocal || atom->tag[i] < atom->tag[j])  // each contact once over all ranks
+  const Partners partners{atom->type[i] - 1, atom->type[j] - 1, temperature(i), temperature(j), false};
+  const ContactDamping damping =
+      damping_or_error(error, "pair gran/cor", *model_, impact_of(vn, partners, r_eff, m_eff), kn);
+  history[kE] = damping.e;
+  history[kGamma] = damping.gamma_n;
+  if (force->newton_pair || j < atom->nlocal || atom->tag[i] < atom->tag[j])  // each contact once over all ranks
     records_.push_back({static_cast<long long>(update->ntimestep), static_cast<long long>(atom->tag[i]),
-                        static_cast<long long>(atom->tag[j]), atom->type[i], atom->type[j], impact.normal_speed_mps, e});
+                        static_cast<long long>(atom->tag[j]), atom->type[i], atom->type[j], std::max(vn, 0.0),
+                        damping.e});
 }
 
 void PairGranCor::compute(int eflag, int vflag) {

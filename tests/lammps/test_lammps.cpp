@@ -43,7 +43,9 @@ LammpsRun run_lammps(const fs::path& dir, const std::string& deck, int ranks) {
   const std::string launcher = ranks > 0 ? std::string(COR_MPIEXEC) + " --allow-run-as-root --oversubscribe -np " +
                                                std::to_string(ranks) + " "
                                          : std::string();
-  const std::string command = "cd '" + dir.string() + "' && " + launcher + COR_LAMMPS_EXE +
+  // Under the ASan build, OpenMPI's own allocations that live until exit would be reported as leaks: the
+  // leak check is off for cor-lammps (the address checks stay on).
+  const std::string command = "cd '" + dir.string() + "' && ASAN_OPTIONS=detect_leaks=0 " + launcher + COR_LAMMPS_EXE +
                               " -in in.test -log none > screen.txt 2>&1";
   const int status = std::system(command.c_str());
   LammpsRun r;
