@@ -34,7 +34,7 @@ if ((${#missing[@]})); then
   fi
 fi
 
-version=$(dpkg-query -W -f='${Version}' liblammps-dev)
+version=$(dpkg-query -W -f='${source:Version}' liblammps-dev)  # of the source package (no binNMU suffix)
 upstream=${version#*:}; upstream=${upstream%%-*}; upstream=${upstream%%+*}
 if [[ $(id -u) -eq 0 ]]; then default_cache=/var/cache/cor; else default_cache="${XDG_CACHE_HOME:-$HOME/.cache}/cor"; fi
 cache=${COR_LAMMPS_CACHE:-$default_cache}
