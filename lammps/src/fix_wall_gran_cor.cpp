@@ -75,6 +75,7 @@ void FixWallGranCor::init() {
     error->all(FLERR, std::string("fix wall/gran/cor ") + id + ": " + e.what());
   }
   if (tangential_ratio < 0) tangential_ratio = law.tangential_damping_ratio;
+  record_ = law.record;
 }
 
 void FixWallGranCor::post_force_respa(int, int, int) {
@@ -117,8 +118,9 @@ void FixWallGranCor::post_force(int) {
           damping_or_error(error, "fix wall/gran/cor", *model_, impact_of(vn, partners, radius[i], m_eff), kn);
       h[kE] = damping.e;
       h[kGamma] = damping.gamma_n;
-      records_.push_back({static_cast<long long>(update->ntimestep), static_cast<long long>(atom->tag[i]), 0, type[i],
-                          -1 - wall_index_, std::max(vn, 0.0), damping.e});
+      if (record_)
+        records_.push_back({static_cast<long long>(update->ntimestep), static_cast<long long>(atom->tag[i]), 0, type[i],
+                            -1 /* cor_summary numbers the walls */, std::max(vn, 0.0), damping.e});
     }
     // LAMMPS's own hooke/history wall force with this contact's damping.
     gamman = h[kGamma];

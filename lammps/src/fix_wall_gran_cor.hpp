@@ -38,14 +38,12 @@ class FixWallGranCor : private WallArguments, public LAMMPS_NS::FixWallGran {
 
   const std::string& wall_material() const { return material; }
   std::vector<ContactRecord>& records() { return records_; }
-  int wall_index() const { return wall_index_; }
-  void set_wall_index(int index) { wall_index_ = index; }
 
  private:
   PairGranCor* pair_ = nullptr;
   std::shared_ptr<const dem::RestitutionModel> model_;
   std::vector<ContactRecord> records_;
-  int wall_index_ = 0;
+  bool record_ = true;
 };
 
 }  // namespace cor::lammps

@@ -57,6 +57,10 @@ LawSettings parse_law_settings(const std::vector<std::string>& words, const std:
       const std::string& how = value(k, key);
       if (how != "exact" && how != "nearest") throw Error(style + ": bands must be exact or nearest, got '" + how + "'");
       s.nearest_band = how == "nearest";
+    } else if (key == "record") {
+      const std::string& how = value(k, key);
+      if (how != "yes" && how != "no") throw Error(style + ": record must be yes or no, got '" + how + "'");
+      s.record = how == "yes";
     } else if (key == "temperature_atom") {
       s.temperature_atom = value(k, key);
     } else {

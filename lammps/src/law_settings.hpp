@@ -16,10 +16,12 @@ struct LawSettings {
   double tangential_damping_ratio = 0.5; // gamma_t / gamma_n (LAMMPS's default for gamma_t NULL)
   std::string temperature_atom;          // name of a per-atom double property (fix property/atom d_NAME)
   bool nearest_band = false;             // `bands nearest`: accept an E* outside the table's bands, as cor dem does
+  bool record = true;                    // `record no`: keep no per-contact record (long runs of many particles)
 };
 
 // Parses `keyword value ...` words (restitution constant E | table FILE|default | thornton, wall_e,
-// materials_file, e_max, slow_speed, tangential_damping, temperature_atom, bands exact|nearest). `style` names the style in
+// materials_file, e_max, slow_speed, tangential_damping, temperature_atom, bands exact|nearest,
+// record yes|no). `style` names the style in
 // messages. Throws cor::Error naming the keyword.
 LawSettings parse_law_settings(const std::vector<std::string>& words, const std::string& style);
 

@@ -106,7 +106,7 @@ void PairGranCor::first_overlap(int i, int j, double vn, double r_eff, double m_
       damping_or_error(error, "pair gran/cor", *model_, impact_of(vn, partners, r_eff, m_eff), kn);
   history[kE] = damping.e;
   history[kGamma] = damping.gamma_n;
-  if (force->newton_pair || j < atom->nlocal || atom->tag[i] < atom->tag[j])  // each contact once over all ranks
+  if (law_.record && (force->newton_pair || j < atom->nlocal || atom->tag[i] < atom->tag[j]))  // once over all ranks
     records_.push_back({static_cast<long long>(update->ntimestep), static_cast<long long>(atom->tag[i]),
                         static_cast<long long>(atom->tag[j]), atom->type[i], atom->type[j], std::max(vn, 0.0),
                         damping.e});
