@@ -8,6 +8,8 @@ add_library(dem
   src/insertion.cpp
   src/restitution.cpp
   src/restitution_law.cpp
+  src/restitution_check.cpp
+  src/ensemble.cpp
   src/neighbor.cpp
   src/output.cpp
   src/run.cpp

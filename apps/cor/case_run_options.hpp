@@ -16,5 +16,13 @@ inline CLI::App* add_case_run_command(CLI::App& parent, const std::string& help,
   cmd->add_option("--threads", run.threads,
                   "DEM threads (default: the case's; 0 there = auto: all cores, or one when probing finds that faster)");
   cmd->add_flag("--quiet", run.quiet, "no progress, no report");
+  cmd->add_flag("--nearest-band", run.overrides.nearest_band,
+                "let pairs whose E* is in no band of the table (or a table with gaps) use the nearest band (counted)");
+  cmd->add_option("--max-steps", run.max_steps, "refuse a run needing more time steps than this")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  cmd->add_option("--ensemble", run.ensemble,
+                  "also run the case on N bootstrap replicates of its table (OUT/replicate_<i>) and report each output's "
+                  "2.5/50/97.5 % values (KEY_p025, KEY_p50, KEY_p975 in OUT/summary.json)");
   return cmd;
 }

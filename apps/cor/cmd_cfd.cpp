@@ -7,6 +7,7 @@
 #include <string>
 
 #include "case_run_options.hpp"
+#include "cor/cfd/ensemble.hpp"
 #include "cor/cfd/run.hpp"
 
 namespace {
@@ -24,7 +25,8 @@ void add_run(CLI::App& cfd) {
   cmd->add_option("--restitution", *restitution, "replace the case's restitution: constant:E or table (the dynamic law)");
   cmd->callback([run, restitution] {
     if (!restitution->empty()) run->restitution = *restitution;
-    run_cfd_case_file(*run);
+    if (run->ensemble > 0) run_case_file_ensemble(*run, run_cfd_case_file);
+    else run_cfd_case_file(*run);
   });
 }
 

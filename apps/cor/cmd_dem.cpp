@@ -8,12 +8,16 @@
 #include <vector>
 
 #include "case_run_options.hpp"
+#include "cor/cfd/ensemble.hpp"
 #include "cor/cfd/run.hpp"
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/dem/case.hpp"
+#include "cor/dem/ensemble.hpp"
 #include "cor/dem/freefall.hpp"
+#include "cor/dem/restitution_check.hpp"
+#include "cor/fitting/table.hpp"
 #include "cor/dem/run.hpp"
 
 namespace {
@@ -26,7 +30,9 @@ struct FreefallOptions {
   std::optional<double> dt;
   std::string heights, constant_cors, pair, table, dataset, materials, out;
   std::optional<double> temperature_K;
-  bool quiet = false;
+  bool quiet = false, uncertainty = false, nearest_band = false;
+  size_t replicates = 100;
+  long max_steps = 100'000'000;
 };
 
 std::pair<std::string, std::string> split_pair(const std::string& pair) {
@@ -37,14 +43,21 @@ std::pair<std::string, std::string> split_pair(const std::string& pair) {
 }
 
 // The laws to drop with: the dynamic law for the pair (if given), then each constant e.
+RestitutionSpec table_spec(const FreefallOptions& o) {
+  RestitutionSpec spec;
+  spec.kind = "table";
+  if (!o.table.empty()) spec.table = o.table;
+  if (!o.materials.empty()) spec.materials_file = o.materials;
+  spec.nearest_band = o.nearest_band;
+  return spec;
+}
+
 std::vector<std::shared_ptr<const RestitutionModel>> freefall_laws(const FreefallOptions& o, const FreefallSetup& s) {
   std::vector<std::shared_ptr<const RestitutionModel>> laws;
   const std::vector<std::string> names{s.particle_material, s.plate_material};
   if (!o.pair.empty()) {
-    RestitutionSpec spec;
-    spec.kind = "table";
-    if (!o.table.empty()) spec.table = o.table;
-    if (!o.materials.empty()) spec.materials_file = o.materials;
+    const RestitutionSpec spec = table_spec(o);
+    check_table_coverage(spec, {{s.particle_material, s.plate_material, s.temperature_K}});
     laws.push_back(make_restitution(spec, names));
   }
   if (!o.constant_cors.empty())
@@ -78,9 +91,29 @@ void run_freefall(const FreefallOptions& o) {
   const std::vector<double> heights = parse_double_list(o.heights, "--heights");
   if (heights.empty()) throw UsageError("--heights needs at least one height");
 
+  s.max_steps = o.max_steps;
+  if (o.uncertainty && o.pair.empty()) throw UsageError("--uncertainty needs --pair and a --table with bootstrap replicates");
   std::vector<DropResult> results;
-  for (const auto& law : freefall_laws(o, s))
+  const auto laws = freefall_laws(o, s);
+  for (const auto& law : laws)
     for (double h : heights) results.push_back(simulate_drop(s, h, law));
+  if (o.uncertainty) {
+    // The dynamic law's drops again on each replicate (the first results are the table's, one per height).
+    RestitutionSpec spec = table_spec(o);
+    const std::filesystem::path table_path = o.table.empty() ? std::filesystem::path("the thesis table") : std::filesystem::path(o.table);
+    const size_t available = o.table.empty() ? 0 : fitting::CoefficientTable::load_json(o.table).replicate_count();
+    std::vector<std::vector<DropResult>> runs;
+    for (size_t r : ensemble_replicates(o.replicates, available, table_path)) {
+      spec.replicate = r;
+      const auto law = make_restitution(spec, {s.particle_material, s.plate_material});
+      std::vector<DropResult> drops;
+      for (double h : heights) drops.push_back(simulate_drop(s, h, law));
+      runs.push_back(std::move(drops));
+    }
+    std::vector<DropResult> dynamic(results.begin(), results.begin() + static_cast<long>(heights.size()));
+    add_uncertainty(dynamic, runs);
+    std::copy(dynamic.begin(), dynamic.end(), results.begin());
+  }
   std::vector<MeasuredBounce> measured;
   if (!o.dataset.empty())
     measured = read_measured_bounces(o.dataset, s.gravity_mps2, o.pair.empty() ? "" : s.particle_material,
@@ -95,6 +128,12 @@ void run_freefall(const FreefallOptions& o) {
   plot_freefall(out / "freefall.png", results, measured, title);
   if (!o.quiet) {
     print_freefall_table(results);
+    if (o.uncertainty)
+      for (size_t i = 0; i < heights.size(); ++i)
+        std::printf("  h %.4f m: e_eff 95 %% band over %zu replicates [%.5f, %.5f], median %.5f\n", results[i].drop_height_m,
+                    results[i].replicates, results[i].cor_effective_p025, results[i].cor_effective_p975, results[i].cor_effective_p50);
+    for (const auto& law : laws)
+      if (law->usage().contacts > 0) std::printf("%s (%s)\n", usage_line(usage_json(law->usage())).c_str(), law->description().c_str());
     if (!o.dataset.empty()) std::printf("measured bounces from %s: %zu\n", o.dataset.c_str(), measured.size());
     std::printf("wrote %s and %s\n", (out / "freefall.csv").c_str(), (out / "freefall.png").c_str());
   }
@@ -117,15 +156,18 @@ void add_freefall(CLI::App& dem) {
   cmd->add_option("--dataset", o->dataset, "measured bounces (dataset.csv with v_impact_mps, cor) for the plot");
   cmd->add_option("--out", o->out, "output folder: freefall.csv, freefall.png")->required();
   cmd->add_flag("--quiet", o->quiet, "print nothing");
+  cmd->add_flag("--uncertainty", o->uncertainty,
+                "also drop on the table's bootstrap replicates: cor_effective_p025/_p50/_p975 in freefall.csv, the 95 % band in the plot");
+  cmd->add_option("--replicates", o->replicates, "replicates for --uncertainty")->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_flag("--nearest-band", o->nearest_band, "let a pair whose E* is in no band use the nearest band");
+  cmd->add_option("--max-steps", o->max_steps, "refuse a drop needing more time steps than this")->check(CLI::PositiveNumber)->capture_default_str();
   cmd->callback([o] { run_freefall(*o); });
 }
 
-void run_case_command(const cfd::CaseFileRun& o) {
-  if (cfd::is_cfd_case_file(o.case_file)) {  // a case with a gas section: the coupled CFD-DEM run (docs/cfd.md)
-    cfd::run_cfd_case_file(o);
-    return;
-  }
-  Case c = load_case(o.case_file);
+nlohmann::json run_case_command(const cfd::CaseFileRun& o) {
+  if (cfd::is_cfd_case_file(o.case_file))  // a case with a gas section: the coupled CFD-DEM run (docs/cfd.md)
+    return cfd::run_cfd_case_file(o);
+  Case c = load_case(o.case_file, o.overrides);
   if (o.threads > 0) c.setup.threads = o.threads, c.setup_threads_auto = false;
   RunOptions options;
   options.out_dir = !o.out_dir.empty()           ? o.out_dir
@@ -133,6 +175,7 @@ void run_case_command(const cfd::CaseFileRun& o) {
                                                   : std::filesystem::path("out/dem") / c.name;
   if (!o.summary.empty()) options.summary = o.summary;
   options.progress = !o.quiet;
+  options.max_steps = o.max_steps;
   const nlohmann::json summary = run_case(std::move(c), options);
   if (!o.quiet)
     std::printf("%s: %zu particles, %ld steps in %.2f s (%.3g particle-steps/s), final mean z %.5f m, max z %.5f m\n"
@@ -141,6 +184,8 @@ void run_case_command(const cfd::CaseFileRun& o) {
                 summary["steps"].get<long>(), summary["wall_s"].get<double>(),
                 summary["particle_steps_per_s"].get<double>(), summary["final_mean_z_m"].get<double>(),
                 summary["final_max_z_m"].get<double>(), options.out_dir.c_str());
+  if (!o.quiet) std::printf("%s\n", usage_line(summary["restitution_usage"]).c_str());
+  return summary;
 }
 
 void add_run(CLI::App& dem) {
@@ -148,7 +193,10 @@ void add_run(CLI::App& dem) {
   CLI::App* cmd = add_case_run_command(
       dem, "run a DEM case file (JSON, see docs/dem.md); a case with a gas section runs CFD-DEM (docs/cfd.md)",
       "output folder (default: the case's output.directory, else out/dem/<case>)", *o);
-  cmd->callback([o] { run_case_command(*o); });
+  cmd->callback([o] {
+    if (o->ensemble > 0) cfd::run_case_file_ensemble(*o, run_case_command);
+    else run_case_command(*o);
+  });
 }
 
 }  // namespace

@@ -46,8 +46,10 @@ void run_eval(const EvalArgs& a) {
   double E_star = a.E_star.value_or(0);
   std::string temperature_material = a.temperature_material;
   std::optional<ThorntonPair> thornton;
+  const PairLaw* pair_law = nullptr;
   if (!a.pair.empty()) {
     const PairMaterials p = split_pair(a.pair);
+    pair_law = law.table().pair(p.particle, p.plate);
     E_star = effective_modulus_GPa(materials.get(p.particle), materials.get(p.plate));
     if (temperature_material.empty()) temperature_material = law.table().temperature_material_for(p.particle, p.plate);
     if (a.diameter_mm) thornton = thornton_sphere_on_plate(materials.get(p.particle), materials.get(p.plate), *a.diameter_mm * 1e-3);
@@ -63,7 +65,7 @@ void run_eval(const EvalArgs& a) {
     std::vector<std::string> row = {cor::format_double(v)};
     const double e_th = with_thornton ? thornton_cor(v, thornton->v_yield_mps()) : 0;
     if (with_law) {
-      const Evaluation ev = law.evaluate(v, E_star, a.temperature_K, temperature_material);
+      const Evaluation ev = law.evaluate(v, E_star, a.temperature_K, temperature_material, pair_law);
       all_warnings |= ev.warnings, band = ev.band_index;
       row.insert(row.end(), {cor::format_double(ev.e), cor::format_double(ev.e0), cor::format_double(ev.temperature_factor),
                              std::to_string(ev.band_index + 1)});
@@ -81,6 +83,10 @@ void run_eval(const EvalArgs& a) {
                  cor::format_sig(b.E_star_lo_GPa).c_str(), cor::format_sig(b.E_star_hi_GPa).c_str(),
                  a.temperature_K ? (", temperature factor of '" + temperature_material + "'").c_str() : "",
                  (all_warnings & kEStarOutsideBands) ? " (nearest band: E* is outside every band)" : "");
+    if (pair_law && pair_law->own)
+      std::fprintf(stderr, "cor eval: the table has this pair's own law (fitted on %s-%s m/s): used instead of the band's\n",
+                   pair_law->fitted_v_mps ? cor::format_sig(pair_law->fitted_v_mps->lo, 3).c_str() : "?",
+                   pair_law->fitted_v_mps ? cor::format_sig(pair_law->fitted_v_mps->hi, 3).c_str() : "?");
   }
   if (thornton) std::fprintf(stderr, "cor eval: Thornton v_Y = %s m/s\n", cor::format_sig(thornton->v_yield_mps(), 4).c_str());
 }

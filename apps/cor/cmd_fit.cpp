@@ -2,11 +2,13 @@
 // coefficient table and its report (fitting/export.hpp); `--make-synthetic FILE` writes the synthetic
 // sample dataset instead.
 #include <CLI/CLI.hpp>
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
+#include "cor/common/strings.hpp"
 #include "cor/fitting/export.hpp"
 #include "cor/fitting/fit.hpp"
 #include "cor/fitting/synthetic.hpp"
@@ -14,7 +16,8 @@
 namespace {
 
 struct FitArgs {
-  std::string dataset, out, materials, prior, loss = "none", make_synthetic;
+  std::string dataset, out, materials, prior, loss = "none", make_synthetic, standard_errors = "scaled";
+  double cor_std_floor = 0;
   std::vector<std::string> exclude_flags;
   std::vector<double> bands;
   cor::fitting::FitOptions fit;
@@ -40,6 +43,14 @@ void add_fit_options(CLI::App& cmd, FitArgs& a) {
   cmd.add_option("--room-temperature-K", a.fit.room_temperature_K, "room temperature")->capture_default_str();
   cmd.add_option("--room-tolerance-K", a.fit.room_tolerance_K, "rows within this of room temperature are room rows")->capture_default_str();
   cmd.add_option("--exclude-flag", a.exclude_flags, "drop rows whose flags hold this word (repeatable)");
+  cmd.add_flag("--refit-bands", a.fit.refit_bands,
+               "refit every band with data, also one whose prior law serves pairs not in the data (default: such a band "
+               "is kept and the data's pairs get their own laws)");
+  cmd.add_option("--max-prior-change", a.fit.max_prior_change, "warn when the refit moves a prior pair's e by more than this")->capture_default_str();
+  cmd.add_option("--cor-std-floor", a.cor_std_floor, "raise every cor_std below this to it (a least measurement error)")->capture_default_str();
+  cmd.add_option("--standard-errors", a.standard_errors,
+                 "scaled: from the covariance times chi2/dof (errors from the scatter); absolute: cor_std as the true errors")
+      ->capture_default_str();
   cmd.add_flag("--no-plots", a.no_plots, "write no PNG plots");
   cmd.add_flag("--no-cv", a.no_cv, "skip the leave-one-pair-out cross-validation");
   cmd.add_option("--make-synthetic", a.make_synthetic, "write the synthetic dataset (thesis law + noise) to this file and stop");
@@ -63,11 +74,17 @@ void run_fit(FitArgs& a) {
   if (a.fit.threads == 0) throw cor::UsageError("--threads must be >= 1");
   if (!(a.fit.loss_scale > 0) || !(a.fit.min_speed_ratio >= 1)) throw cor::UsageError("--loss-scale must be > 0 and --min-speed-ratio >= 1");
   a.fit.loss = parse_loss(a.loss);
+  if (a.standard_errors != "scaled" && a.standard_errors != "absolute")
+    throw cor::UsageError("--standard-errors must be scaled or absolute, got '" + a.standard_errors + "'");
+  a.fit.scale_standard_errors = a.standard_errors == "scaled";
+  if (!(a.cor_std_floor >= 0) || !std::isfinite(a.cor_std_floor))
+    throw cor::UsageError("--cor-std-floor must be >= 0, got " + cor::format_sig(a.cor_std_floor));
+  if (!(a.fit.max_prior_change >= 0)) throw cor::UsageError("--max-prior-change must be >= 0, got " + cor::format_sig(a.fit.max_prior_change));
   a.fit.band_edges_GPa = a.bands;
   a.fit.cross_validate = !a.no_cv;
   MaterialDatabase materials = MaterialDatabase::bundled();
   if (!a.materials.empty()) materials.merge(MaterialDatabase::load(a.materials));
-  const Dataset data = load_dataset(a.dataset, materials, DatasetOptions{a.exclude_flags});
+  const Dataset data = load_dataset(a.dataset, materials, DatasetOptions{a.exclude_flags, a.cor_std_floor});
   const FitResult result = fit_dataset(data, prior_table(a), materials, a.fit);
   write_fit_outputs(result, a.out, !a.no_plots);
   std::cout << fit_summary(result, data) << "Wrote " << a.out << "/table.json (and CSV, HDF5, plots)\n";

@@ -129,7 +129,7 @@ void read_grid(const json& j, CfdCase& c) {
 }  // namespace
 
 CfdCase cfd_case_from_json(json j, const std::filesystem::path& base_dir, const std::string& name,
-                           const std::optional<std::string>& restitution) {
+                           const std::optional<std::string>& restitution, const dem::RestitutionOverrides& overrides) {
   try {
     refuse_unknown(j, "case", {"description", "dem", "grid", "gas", "coupling", "profiles"});
     CfdCase c;
@@ -137,6 +137,7 @@ CfdCase cfd_case_from_json(json j, const std::filesystem::path& base_dir, const 
     c.description = j.value("description", std::string());
     if (!j.contains("dem")) throw Error("case.dem: missing");
     if (restitution) override_restitution(j["dem"], *restitution);
+    dem::apply_restitution_overrides(j["dem"], overrides);
     c.dem = dem::case_from_json(j.at("dem"), base_dir, name);
     read_grid(j.value("grid", json::object()), c);
     read_gas(j.value("gas", json::object()), c);
@@ -152,14 +153,15 @@ CfdCase cfd_case_from_json(json j, const std::filesystem::path& base_dir, const 
   }
 }
 
-CfdCase load_cfd_case(const std::filesystem::path& path, const std::optional<std::string>& restitution) {
+CfdCase load_cfd_case(const std::filesystem::path& path, const std::optional<std::string>& restitution,
+                      const dem::RestitutionOverrides& overrides) {
   json j;
   try {
     j = json::parse(read_text_file(path));
   } catch (const json::exception& e) {
     throw Error(path.string() + ": not valid JSON: " + e.what());
   }
-  return cfd_case_from_json(std::move(j), path.parent_path(), path.stem().string(), restitution);
+  return cfd_case_from_json(std::move(j), path.parent_path(), path.stem().string(), restitution, overrides);
 }
 
 }  // namespace cor::cfd

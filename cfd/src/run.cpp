@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <sstream>
 #include <thread>
@@ -21,6 +22,7 @@
 #include "cor/common/progress.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/cfd/snapshot.hpp"
+#include "cor/dem/restitution_check.hpp"
 
 namespace cor::cfd {
 
@@ -206,8 +208,11 @@ class Recorder {
   PressureTrace trace_;
 };
 
-void settle(dem::Simulation& sim, const CfdCase& c, bool progress) {
-  const long steps = c.dem.steps > 0 ? c.dem.steps : static_cast<long>(std::ceil(*c.dem.duration_s / sim.dt()));
+void settle(dem::Simulation& sim, const CfdCase& c, bool progress, long max_steps) {
+  const double wanted = c.dem.steps > 0 ? static_cast<double>(c.dem.steps) : std::ceil(*c.dem.duration_s / sim.dt());
+  dem::check_step_count(wanted > 9e18 ? std::numeric_limits<long>::max() : static_cast<long>(wanted), max_steps, sim.dt(),
+                        "case " + c.name + " (settling)");
+  const long steps = static_cast<long>(wanted);
   Progress bar("settling", static_cast<size_t>(steps), progress, "steps");
   for (long n = 0; n < steps; n += 1000) {
     sim.run(std::min(1000L, steps - n));
@@ -319,7 +324,7 @@ json run_cfd_case(const CfdCase& c, const CfdRunOptions& options) {
   ensure_directory(options.out_dir);
   const auto start = Clock::now();
   dem::Simulation sim(c.dem.setup);
-  settle(sim, c, options.progress);
+  settle(sim, c, options.progress, options.max_steps);
   const double settle_wall = seconds_since(start);
   save_settled(sim, options.out_dir / "settled.csv");
   const auto drag = make_drag_model(c.drag);
@@ -362,6 +367,7 @@ json run_cfd_case(const CfdCase& c, const CfdRunOptions& options) {
   summary["wall_time_coupled_s"] = seconds_since(coupled_start);
   summary["wall_s_per_simulated_s"] = cpl.time() > 0 ? seconds_since(coupled_start) / cpl.time() : 0.0;
   summary["wall_time_s"] = seconds_since(start);
+  summary["restitution_usage"] = dem::usage_json(sim.restitution().usage());
   rec.save(options.out_dir);
   write_file_atomic(options.out_dir / "summary.json", summary.dump(2) + "\n");
   if (summary["status"] != "ok") throw Error(summary["error"].get<std::string>());
@@ -378,11 +384,12 @@ bool is_cfd_case_file(const std::filesystem::path& case_file) {
 }
 
 json run_cfd_case_file(const CaseFileRun& run) {
-  CfdCase c = load_cfd_case(run.case_file, run.restitution);
+  CfdCase c = load_cfd_case(run.case_file, run.restitution, run.overrides);
   if (run.threads > 0) c.dem.setup.threads = run.threads, c.dem.setup_threads_auto = false;
   CfdRunOptions options;
   options.out_dir = run.out_dir.empty() ? std::filesystem::path("out/cfd") / c.name : run.out_dir;
   options.progress = !run.quiet;
+  options.max_steps = run.max_steps;
   json s;
   try {
     s = run_cfd_case(c, options);
@@ -400,6 +407,7 @@ json run_cfd_case_file(const CaseFileRun& run) {
               s["bed_expansion_ratio"].get<double>(), s["dp_mean_Pa"].get<double>(), s["dp_std_Pa"].get<double>(),
               s["bed_weight_per_area_Pa"].get<double>(), s["ke_translational_J"].get<double>(),
               s["ke_rotational_J"].get<double>(), s["wall_s_per_simulated_s"].get<double>(), options.out_dir.c_str());
+  std::printf("%s\n", dem::usage_line(s.value("restitution_usage", json::object())).c_str());
   return s;
 }
 

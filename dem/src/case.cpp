@@ -8,6 +8,7 @@
 #include "cor/common/files.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/dem/insertion.hpp"
+#include "cor/dem/restitution_check.hpp"
 
 namespace cor::dem {
 
@@ -206,6 +207,12 @@ RestitutionSpec read_restitution(Fields f, const std::filesystem::path& base) {
   if (f.has("materials_file")) r.materials_file = resolve(base, f.text("materials_file"));
   r.low_speed.e_max = f.number("e_max", r.low_speed.e_max);
   r.low_speed.slow_speed_mps = f.number("slow_speed_mps", r.low_speed.slow_speed_mps);
+  r.nearest_band = f.boolean("nearest_band", false);
+  if (f.has("replicate")) {
+    const long replicate = f.integer("replicate", 0);
+    if (replicate < 0) throw Error(f.path("replicate") + " must be >= 0");
+    r.replicate = static_cast<size_t>(replicate);
+  }
   return r;
 }
 
@@ -265,16 +272,28 @@ Case case_from_json(const json& j, const std::filesystem::path& base, const std:
   }
   c.setup.material_names = materials.names.empty() ? std::vector<std::string>{"particle"} : materials.names;
   c.setup.restitution = make_restitution(c.restitution, c.setup.material_names);
+  check_table_coverage(c.restitution, contact_needs(c.setup));
   return c;
 }
 
-Case load_case(const std::filesystem::path& path) {
+void apply_restitution_overrides(json& dem_case, const RestitutionOverrides& o) {
+  if (!o.nearest_band && !o.replicate) return;
+  if (!dem_case.is_object()) return;  // the reader reports it
+  json& r = dem_case["restitution"];
+  if (r.is_null()) r = json::object();
+  if (!r.is_object()) return;
+  if (o.nearest_band) r["nearest_band"] = true;
+  if (o.replicate) r["replicate"] = *o.replicate;
+}
+
+Case load_case(const std::filesystem::path& path, const RestitutionOverrides& overrides) {
   json j;
   try {
     j = json::parse(read_text_file(path));
   } catch (const json::parse_error& e) {
     throw Error(path.string() + ": not valid JSON: " + e.what());
   }
+  apply_restitution_overrides(j, overrides);
   try {
     return case_from_json(j, path.parent_path(), path.stem().string());
   } catch (const Error& e) {

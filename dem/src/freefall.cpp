@@ -1,12 +1,15 @@
 #include "cor/dem/freefall.hpp"
 
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include "cor/common/csv.hpp"
 #include "cor/common/error.hpp"
 #include "cor/common/plot.hpp"
 #include "cor/common/strings.hpp"
+#include "cor/dem/ensemble.hpp"
+#include "cor/dem/run.hpp"
 #include "cor/dem/simulation.hpp"
 
 namespace cor::dem {
@@ -57,6 +60,9 @@ DropResult simulate_drop(const FreefallSetup& s, double drop_height_m,
   const double g = s.gravity_mps2;
   const double fall_time = std::sqrt(2 * drop_height_m / g);
   // Generous bound: falling, contact and rising back take at most about three fall times.
+  const double needed = 2 * fall_time / sim.dt() + 2 * s.steps_per_contact;  // down, contact, up to the apex
+  check_step_count(needed > 9e18 ? std::numeric_limits<long>::max() : static_cast<long>(needed), s.max_steps, sim.dt(),
+                   "a drop from " + format_sig(drop_height_m, 4) + " m");
   const long max_steps = static_cast<long>(4 * fall_time / sim.dt()) + 100000;
   const ContactHistory& contact = sim.wall_history(0, 0);
   DropResult r;
@@ -86,12 +92,14 @@ std::vector<MeasuredBounce> read_measured_bounces(const std::filesystem::path& d
                                                   const std::string& plate_material) {
   const CsvTable table = read_csv(dataset);
   const size_t v_col = table.column("v_impact_mps"), cor_col = table.column("cor");
-  const auto particle_col = table.find_column("particle_material");
-  const auto plate_col = table.find_column("plate_material");
+  auto particle_col = table.find_column("particle");
+  if (!particle_col) particle_col = table.find_column("particle_material");
+  auto plate_col = table.find_column("plate");
+  if (!plate_col) plate_col = table.find_column("plate_material");
   std::vector<MeasuredBounce> bounces;
   for (size_t row = 0; row < table.size(); ++row) {
-    if (particle_col && !particle_material.empty() && table.field(row, *particle_col) != particle_material) continue;
-    if (plate_col && !plate_material.empty() && table.field(row, *plate_col) != plate_material) continue;
+    if (particle_col && !particle_material.empty() && trim(table.field(row, *particle_col)) != particle_material) continue;
+    if (plate_col && !plate_material.empty() && trim(table.field(row, *plate_col)) != plate_material) continue;
     const auto v = table.optional_number(row, v_col), e = table.optional_number(row, cor_col);
     if (!v || !e || !std::isfinite(*v) || !std::isfinite(*e)) continue;  // unmeasured bounce
     const double rebound_speed = *e * *v;
@@ -102,13 +110,19 @@ std::vector<MeasuredBounce> read_measured_bounces(const std::filesystem::path& d
 
 void write_freefall_csv(const std::filesystem::path& path, const std::vector<DropResult>& results) {
   CsvWriter csv({"law", "drop_height_m", "v_impact_mps", "rebound_height_m", "cor_effective", "cor_contact",
-                 "v_rebound_mps", "contact_duration_s", "steps"},
+                 "v_rebound_mps", "contact_duration_s", "steps", "cor_effective_p025", "cor_effective_p50",
+                 "cor_effective_p975", "rebound_height_m_p025", "rebound_height_m_p975", "replicates"},
                 {"cor dem freefall: first bounce of a sphere released from rest onto a plate",
-                 "cor_effective = v_rebound/v_impact at the first bounce; cor_contact = e the law fixed at first overlap"});
+                 "cor_effective = v_rebound/v_impact at the first bounce; cor_contact = e the law fixed at first overlap",
+                 "*_p025/_p50/_p975: percentiles over the same drop on the table's bootstrap replicates (--uncertainty); "
+                 "empty without them"});
+  auto optional = [](double x) { return std::isfinite(x) ? format_double(x) : std::string(); };
   for (const DropResult& r : results)
     csv.add_row({r.law, format_double(r.drop_height_m), format_double(r.v_impact_mps), format_double(r.rebound_height_m),
                  format_double(r.cor_effective), format_double(r.cor_contact), format_double(r.v_rebound_mps),
-                 format_double(r.contact_duration_s), std::to_string(r.steps)});
+                 format_double(r.contact_duration_s), std::to_string(r.steps), optional(r.cor_effective_p025),
+                 optional(r.cor_effective_p50), optional(r.cor_effective_p975), optional(r.rebound_height_p025_m),
+                 optional(r.rebound_height_p975_m), r.replicates ? std::to_string(r.replicates) : ""});
   csv.save(path);
 }
 
@@ -132,8 +146,29 @@ void plot_freefall(const std::filesystem::path& path, const std::vector<DropResu
     const bool constant = order[k].rfind("constant", 0) == 0;
     plot.line(v, h, palette(k), "DEM, " + order[k], constant ? 1 : 3);
     plot.points(v, h, palette(k), "", {}, 3);
+    // The uncertainty band: the 2.5 % and 97.5 % rebound heights over the replicates, thin lines.
+    std::vector<double> bv, lo, hi;
+    size_t n = 0;
+    for (const DropResult& r : results)
+      if (r.law == order[k] && std::isfinite(r.rebound_height_p025_m))
+        bv.push_back(r.v_impact_mps), lo.push_back(r.rebound_height_p025_m), hi.push_back(r.rebound_height_p975_m), n = r.replicates;
+    if (!bv.empty()) {
+      plot.line(bv, lo, palette(k), "95 % band over " + std::to_string(n) + " replicates", 1, true);
+      plot.line(bv, hi, palette(k), "", 1, true);
+    }
   }
   plot.save_png(path);
+}
+
+void add_uncertainty(std::vector<DropResult>& results, const std::vector<std::vector<DropResult>>& replicate_runs) {
+  for (size_t i = 0; i < results.size(); ++i) {
+    std::vector<double> cor, height;
+    for (const auto& run : replicate_runs) cor.push_back(run.at(i).cor_effective), height.push_back(run.at(i).rebound_height_m);
+    const auto c = percentiles_025_50_975(cor), h = percentiles_025_50_975(height);
+    results[i].cor_effective_p025 = c[0], results[i].cor_effective_p50 = c[1], results[i].cor_effective_p975 = c[2];
+    results[i].rebound_height_p025_m = h[0], results[i].rebound_height_p975_m = h[2];
+    results[i].replicates = replicate_runs.size();
+  }
 }
 
 }  // namespace cor::dem

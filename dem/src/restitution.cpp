@@ -1,6 +1,7 @@
 #include "cor/dem/restitution.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <functional>
 
@@ -35,13 +36,23 @@ class LowSpeedLimited final : public RestitutionModel {
   double coefficient(const ImpactInfo& impact) const override {
     ImpactInfo limited = impact;
     limited.normal_speed_mps = std::max(impact.normal_speed_mps, rule_.slow_speed_mps);
-    return std::min(rule_.e_max, law_->coefficient(limited));
+    if (impact.normal_speed_mps < rule_.slow_speed_mps) slow_.fetch_add(1, std::memory_order_relaxed);
+    const double e = law_->coefficient(limited);
+    if (e > rule_.e_max) capped_.fetch_add(1, std::memory_order_relaxed);
+    return std::min(rule_.e_max, e);
   }
   std::string description() const override { return law_->description(); }
+  RestitutionUsage usage() const override {
+    RestitutionUsage u = law_->usage();
+    u.capped = capped_.load(std::memory_order_relaxed);
+    u.below_slow_speed = slow_.load(std::memory_order_relaxed);
+    return u;
+  }
 
  private:
   std::shared_ptr<const RestitutionModel> law_;
   LowSpeedRule rule_;
+  mutable std::atomic<long> capped_{0}, slow_{0};
 };
 
 using Factory = std::function<std::shared_ptr<const RestitutionModel>(const RestitutionSpec&,

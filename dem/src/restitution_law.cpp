@@ -1,6 +1,7 @@
 #include "restitution_law.hpp"
 
 #include <algorithm>
+#include <atomic>
 
 #include "cor/common/error.hpp"
 #include "cor/common/strings.hpp"
@@ -9,18 +10,23 @@
 
 namespace cor::dem {
 
-namespace {
-
 fitting::MaterialDatabase material_database(const RestitutionSpec& spec) {
   fitting::MaterialDatabase db = fitting::MaterialDatabase::bundled();
   if (spec.materials_file) db.merge(fitting::MaterialDatabase::load(*spec.materials_file));
   return db;
 }
 
+fitting::CoefficientTable spec_table(const RestitutionSpec& spec) {
+  return spec.table ? fitting::CoefficientTable::load_json(*spec.table) : fitting::CoefficientTable::thesis_default();
+}
+
+namespace {
+
 // Per-pair constants looked up once, so that a new contact costs one law evaluation and no map lookups.
 struct PairTable {
   size_t n = 0;
   std::vector<double> E_star_GPa;
+  std::vector<const fitting::PairLaw*> pair_law;  // the table's entry for the pair (its own law when own)
   std::vector<std::string> temperature_material;
   std::vector<double> yield_Pa;  // the softer (lower-yield) material's yield strength
   size_t at(int a, int b) const { return static_cast<size_t>(a) * n + static_cast<size_t>(b); }
@@ -36,6 +42,7 @@ PairTable pair_table(const std::vector<std::string>& names, const fitting::Mater
     for (const auto& b : materials) {
       pairs.E_star_GPa.push_back(fitting::effective_modulus_GPa(a, b));
       pairs.temperature_material.push_back(table ? table->temperature_material_for(a.name, b.name) : "");
+      pairs.pair_law.push_back(table ? table->pair(a.name, b.name) : nullptr);
       pairs.yield_Pa.push_back(1e6 * std::min(a.yield_strength_MPa, b.yield_strength_MPa));
     }
   return pairs;
@@ -58,12 +65,33 @@ class TableRestitution final : public RestitutionModel {
 
   double coefficient(const ImpactInfo& impact) const override {
     const size_t k = pairs_.at(impact.material_a, impact.material_b);
-    return law_.e(impact.normal_speed_mps, pairs_.E_star_GPa[k], contact_temperature(impact),
-                  pairs_.temperature_material[k]);
+    const fitting::Evaluation ev = law_.evaluate(impact.normal_speed_mps, pairs_.E_star_GPa[k], contact_temperature(impact),
+                                                 pairs_.temperature_material[k], pairs_.pair_law[k]);
+    count(ev.warnings);
+    return ev.e;
   }
   std::string description() const override { return "table " + source_; }
+  RestitutionUsage usage() const override {
+    RestitutionUsage u;
+    u.contacts = contacts_.load(std::memory_order_relaxed);
+    u.clamped = clamped_.load(std::memory_order_relaxed);
+    u.outside_speed_range = outside_speed_.load(std::memory_order_relaxed);
+    u.nearest_band = nearest_band_.load(std::memory_order_relaxed);
+    u.outside_temperature_range = outside_temperature_.load(std::memory_order_relaxed);
+    return u;
+  }
 
  private:
+  void count(std::uint32_t w) const {
+    using namespace fitting;
+    contacts_.fetch_add(1, std::memory_order_relaxed);
+    if (w & (kClampedLow | kClampedHigh)) clamped_.fetch_add(1, std::memory_order_relaxed);
+    if (w & kSpeedOutsideFittedRange) outside_speed_.fetch_add(1, std::memory_order_relaxed);
+    if (w & kEStarOutsideBands) nearest_band_.fetch_add(1, std::memory_order_relaxed);
+    if (w & (kTemperatureOutsideFittedRange | kNearMeltingPoint)) outside_temperature_.fetch_add(1, std::memory_order_relaxed);
+  }
+
+  mutable std::atomic<long> contacts_{0}, clamped_{0}, outside_speed_{0}, nearest_band_{0}, outside_temperature_{0};
   fitting::RestitutionLaw law_;
   std::string source_;
   PairTable pairs_;
@@ -90,9 +118,12 @@ class ThorntonRestitution final : public RestitutionModel {
 
 std::shared_ptr<const RestitutionModel> make_table_law(const RestitutionSpec& spec,
                                                        const std::vector<std::string>& material_names) {
-  fitting::CoefficientTable table =
-      spec.table ? fitting::CoefficientTable::load_json(*spec.table) : fitting::CoefficientTable::thesis_default();
-  const std::string source = spec.table ? spec.table->string() : "thesis default";
+  fitting::CoefficientTable table = spec_table(spec);
+  std::string source = spec.table ? spec.table->string() : "thesis default";
+  if (spec.replicate) {
+    table = table.replicate(*spec.replicate);
+    source += " replicate " + std::to_string(*spec.replicate);
+  }
   return std::make_shared<TableRestitution>(std::move(table), source, material_names, material_database(spec));
 }
 

@@ -10,6 +10,7 @@
 #include "cor/common/progress.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/dem/output.hpp"
+#include "cor/dem/restitution_check.hpp"
 
 namespace cor::dem {
 
@@ -132,7 +133,8 @@ nlohmann::json summary_of(const Case& c, const Simulation& sim, double wall_s, d
           {"final_kinetic_rotational_J", e.rotational_J},
           {"neighbor_builds", sim.neighbor_builds()},
           {"removed_particles", sim.removed_particles()},
-          {"restitution", sim.restitution().description()}};
+          {"restitution", sim.restitution().description()},
+          {"restitution_usage", usage_json(sim.restitution().usage())}};
 }
 
 void save_summary(const nlohmann::json& summary, const std::filesystem::path& dir, const RunOptions& options) {
@@ -143,10 +145,23 @@ void save_summary(const nlohmann::json& summary, const std::filesystem::path& di
 
 }  // namespace
 
+void check_step_count(long steps, long max_steps, double dt_s, const std::string& what) {
+  if (steps <= max_steps) return;
+  throw Error(what + " needs " + (steps == std::numeric_limits<long>::max() ? std::string("more than 9e18") : format_sig(static_cast<double>(steps), 3)) +
+              " steps of dt = " + format_sig(dt_s, 3) + " s, more than the limit of " + format_sig(static_cast<double>(max_steps), 3) +
+              " (dt follows the contact time pi sqrt(m/k_n): check the stiffness k_n and dt_s; --max-steps N runs it anyway)");
+}
+
 nlohmann::json run_case(Case c, const RunOptions& options) {
   const Clock::time_point setup_start = Clock::now();
   Simulation sim(std::move(c.setup));
-  const long steps = c.steps > 0 ? c.steps : static_cast<long>(std::ceil(*c.duration_s / sim.dt() - 1e-9));
+  const double wanted = c.steps > 0 ? static_cast<double>(c.steps) : std::ceil(*c.duration_s / sim.dt() - 1e-9);
+  check_step_count(wanted > 9e18 ? std::numeric_limits<long>::max() : static_cast<long>(wanted), options.max_steps, sim.dt(),
+                   "case " + c.name);
+  const long steps = static_cast<long>(wanted);
+  if (options.progress)
+    std::fprintf(stderr, "dem %s: %ld steps of dt = %s s (shortest contact %s s)\n", c.name.c_str(), steps,
+                 format_sig(sim.dt(), 4).c_str(), format_sig(sim.shortest_contact_time(), 4).c_str());
   Outputs outputs(options.out_dir, c.output);
   outputs.observe(sim, false);
   const double setup_s = seconds_since(setup_start);

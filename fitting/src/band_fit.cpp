@@ -128,7 +128,8 @@ SolveResult fit_material(const MaterialRows& m, const std::vector<Band>& bands, 
   return fit_temperature(points, options.loss, options.loss_scale, start, want_covariance);
 }
 
-Propagated propagate(const std::function<std::vector<double>(const std::vector<double>&)>& g, const SolveResult& s) {
+Propagated propagate(const std::function<std::vector<double>(const std::vector<double>&)>& g, const SolveResult& s,
+                     bool scale_by_chi2) {
   Propagated out;
   out.value = g(s.params);
   const size_t k = s.params.size(), m = out.value.size();
@@ -136,7 +137,7 @@ Propagated propagate(const std::function<std::vector<double>(const std::vector<d
   size_t free_count = 0;
   for (bool f : s.free) free_count += f;
   if (!s.covariance_ok || s.n <= free_count) return out;
-  const double scale = s.chi2 / static_cast<double>(s.n - free_count);
+  const double scale = scale_by_chi2 ? s.chi2 / static_cast<double>(s.n - free_count) : 1.0;
   std::vector<double> J(m * k, 0.0);
   for (size_t j = 0; j < k; ++j) {
     if (!s.free[j]) continue;
@@ -157,8 +158,17 @@ Propagated propagate(const std::function<std::vector<double>(const std::vector<d
 }
 
 std::array<double, 2> percentile_interval(std::vector<double> samples) {
+  const auto p = percentiles_025_50_975(std::move(samples));
+  return {p[0], p[2]};
+}
+
+}  // namespace cor::fitting::detail
+
+namespace cor::fitting {
+
+std::array<double, 3> percentiles_025_50_975(std::vector<double> samples) {
   std::erase_if(samples, [](double x) { return !std::isfinite(x); });
-  if (samples.empty()) return {std::nan(""), std::nan("")};
+  if (samples.empty()) return {std::nan(""), std::nan(""), std::nan("")};
   std::sort(samples.begin(), samples.end());
   auto at = [&](double q) {
     const double pos = q * static_cast<double>(samples.size() - 1);
@@ -166,7 +176,7 @@ std::array<double, 2> percentile_interval(std::vector<double> samples) {
     const double frac = pos - static_cast<double>(i);
     return i + 1 < samples.size() ? samples[i] * (1 - frac) + samples[i + 1] * frac : samples[i];
   };
-  return {at(0.025), at(0.975)};
+  return {at(0.025), at(0.5), at(0.975)};
 }
 
-}  // namespace cor::fitting::detail
+}  // namespace cor::fitting

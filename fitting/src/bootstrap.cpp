@@ -39,7 +39,7 @@ MaterialRows resample_material(const MaterialRows& m, const FitOptions& options,
 }
 
 void one_resample(const BootstrapInput& in, const FitOptions& options, size_t b, BootstrapOutput& out,
-                  std::vector<char>& band_failed, std::vector<char>& material_failed) {
+                  std::vector<char>& band_failed, std::vector<char>& material_failed, std::vector<char>& own_failed) {
   std::mt19937_64 rng(mix_seed(options.seed, b));
   std::vector<Band> bands = in.table_bands;
   for (size_t k = 0; k < in.band_pairs.size(); ++k) {
@@ -56,6 +56,16 @@ void one_resample(const BootstrapInput& in, const FitOptions& options, size_t b,
     }
     bands[k] = fit.band;
     out.band_samples[k][b] = band_fitted_coefficients(fit.band);
+  }
+  for (size_t p = 0; p < in.own_pairs.size(); ++p) {
+    const PairRows& pair = *in.own_pairs[p];
+    const PairRows drawn{pair.particle, pair.plate, pair.E_star_GPa, resample(pair.rows, rng)};
+    const BandFit fit = fit_band({&drawn}, in.own_priors[p], options, &in.own_fits[p], false);
+    if (!fit.ok) {
+      own_failed[p * options.bootstrap + b] = 1;
+      continue;
+    }
+    out.own_samples[p][b] = {fit.band.c(1), fit.band.C2_star(pair.E_star_GPa), fit.band.c(3), fit.band.c(4)};
   }
   for (size_t m = 0; m < in.materials.size(); ++m) {
     const SolveResult r = fit_material(resample_material(in.materials[m], options, rng), bands, options,
@@ -76,13 +86,15 @@ BootstrapOutput run_bootstrap(const BootstrapInput& in, const FitOptions& option
   BootstrapOutput out;
   out.band_samples.assign(in.band_pairs.size(), std::vector<std::array<double, 5>>(B, {nan, nan, nan, nan, nan}));
   out.material_samples.assign(in.materials.size(), std::vector<std::array<double, 2>>(B, {nan, nan}));
+  out.own_samples.assign(in.own_pairs.size(), std::vector<std::array<double, 4>>(B, {nan, nan, nan, nan}));
+  std::vector<char> own_failed(in.own_pairs.size() * B, 0);
   // Failure flags per (part, resample): each thread writes only its own resamples' slots.
   std::vector<char> band_failed(in.band_pairs.size() * B, 0), material_failed(in.materials.size() * B, 0);
   const unsigned threads = std::max(1u, std::min<unsigned>(options.threads, static_cast<unsigned>(B)));
   std::vector<std::thread> workers;
   for (unsigned w = 0; w < threads; ++w)
     workers.emplace_back([&, w] {
-      for (size_t b = w; b < B; b += threads) one_resample(in, options, b, out, band_failed, material_failed);
+      for (size_t b = w; b < B; b += threads) one_resample(in, options, b, out, band_failed, material_failed, own_failed);
     });
   for (auto& worker : workers) worker.join();
   out.band_failures.assign(in.band_pairs.size(), 0);
@@ -91,6 +103,9 @@ BootstrapOutput run_bootstrap(const BootstrapInput& in, const FitOptions& option
     for (size_t b = 0; b < B; ++b) out.band_failures[k] += band_failed[k * B + b];
   for (size_t m = 0; m < in.materials.size(); ++m)
     for (size_t b = 0; b < B; ++b) out.material_failures[m] += material_failed[m * B + b];
+  out.own_failures.assign(in.own_pairs.size(), 0);
+  for (size_t p = 0; p < in.own_pairs.size(); ++p)
+    for (size_t b = 0; b < B; ++b) out.own_failures[p] += own_failed[p * B + b];
   return out;
 }
 

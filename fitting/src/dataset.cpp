@@ -88,6 +88,7 @@ Observation read_row(const CsvTable& csv, size_t row, const Columns& c, const Ma
   const auto E_star = optional_field(csv, row, c.E_star, "E_star_GPa");
   o.E_star_from_row = E_star.has_value();
   o.E_star_GPa = resolve_E_star(o.particle, o.plate, E_star, materials);
+  o.flagged = c.flags && !trim(csv.field(row, *c.flags)).empty();
   return o;
 }
 
@@ -124,11 +125,16 @@ Dataset parse_dataset(const std::string& csv_text, const std::string& source_nam
   for (size_t row = 0; row < csv.size(); ++row) {
     try {
       d.rows.push_back(read_row(csv, row, columns, materials, options));
+      d.flagged_kept += d.rows.back().flagged;
     } catch (const Drop& drop) {
       if (d.dropped[drop.reason]++ == 0) d.first_dropped_at[drop.reason] = csv.where(row);
     }
   }
   fill_missing_cor_std(d);
+  if (!(options.cor_std_floor >= 0) || !std::isfinite(options.cor_std_floor))
+    throw Error("cor_std floor must be a finite number >= 0, got " + format_sig(options.cor_std_floor));
+  for (auto& o : d.rows)
+    if (o.cor_std < options.cor_std_floor) o.cor_std = options.cor_std_floor, ++d.cor_std_floored;
   return d;
 }
 

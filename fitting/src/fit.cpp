@@ -114,13 +114,13 @@ Estimate estimate(const std::string& name, double value, double se, bool fixed, 
 
 // The band's coefficients as estimates: C1, C3, C4, C5, C7 from the fit (C1, C5, C3/C4 held in the
 // cases the setup says), C6, C8, C9, C10 always held.
-std::vector<Estimate> band_estimates(const BandFit& fit, const Band& prior) {
+std::vector<Estimate> band_estimates(const BandFit& fit, const Band& prior, bool scale_errors) {
   const Propagated p = propagate(
       [&](const std::vector<double>& x) {
         const auto c = band_fitted_coefficients(to_table_form(x, prior, fit.E_lo, fit.E_hi, fit.setup.two_anchors));
         return std::vector<double>(c.begin(), c.end());
       },
-      fit.solve);
+      fit.solve, scale_errors);
   const std::string redundant = "held at the prior's value: Eq. 65 identifies only C2* = a ln E* + b";
   std::vector<Estimate> out;
   const bool held[5] = {!fit.setup.free_c1, !fit.setup.free_shape, !fit.setup.free_shape, !fit.setup.two_anchors, false};
@@ -130,7 +130,7 @@ std::vector<Estimate> band_estimates(const BandFit& fit, const Band& prior) {
                         "held at the prior's value: one E* in the band identifies C2* only", ""};
   for (size_t i = 0; i < 5; ++i) {
     const int k = kBandFreeCoefficients[i];
-    out.push_back(estimate(coefficient_name(k), p.value[i], held[i] ? kNaN : p.standard_error[i], held[i], why[i]));
+    out.push_back(estimate(coefficient_name(k), p.value[i], held[i] ? kNaN : p.standard_error[i], held[i], held[i] ? why[i] : ""));
   }
   for (int k : {6, 8, 9, 10}) out.push_back(estimate(coefficient_name(k), fit.band.c(k), kNaN, true, redundant));
   std::sort(out.begin(), out.end(), [](const Estimate& a, const Estimate& b) { return std::stoi(a.name.substr(1)) < std::stoi(b.name.substr(1)); });
@@ -173,10 +173,38 @@ void cross_validate(const std::vector<PairRows>& pairs, const Band& prior, const
   if (n) report.cv_rmse = std::sqrt(ss / static_cast<double>(n));
 }
 
+struct OwnLaw {
+  const PairRows* pair = nullptr;
+  size_t band = 0;
+  BandFit fit;
+};
+
 struct BandStage {
   std::vector<BandFit> fits;
   std::map<const PairRows*, double> pair_cv;
+  std::vector<std::pair<const PairRows*, size_t>> own_candidates;  // the data's pairs in kept bands
+  std::vector<OwnLaw> own;
 };
+
+// The pairs the prior table's band k law was fitted on (and still serves) that the data does not measure:
+// refitting the band would change their law on no data of theirs.
+std::vector<std::string> unmeasured_prior_pairs(const CoefficientTable& work, const CoefficientTable& table, size_t k,
+                                                const std::vector<PairRows>& pairs) {
+  std::vector<std::string> out;
+  for (const auto& p : work.pairs) {
+    bool outside = false;
+    if (p.own || table.nearest_band(p.E_star_GPa, outside) != static_cast<int>(k)) continue;
+    if (std::none_of(pairs.begin(), pairs.end(), [&](const PairRows& r) { return p.is(r.particle, r.plate); }))
+      out.push_back(p.particle + "/" + p.plate);
+  }
+  return out;
+}
+
+std::string joined(const std::vector<std::string>& items) {
+  std::string out;
+  for (const auto& item : items) out += (out.empty() ? "" : ", ") + item;
+  return out;
+}
 
 BandStage fit_bands(const Grouped& g, CoefficientTable& table, const CoefficientTable& work, const FitOptions& options,
                     FitResult& result) {
@@ -197,6 +225,15 @@ BandStage fit_bands(const Grouped& g, CoefficientTable& table, const Coefficient
       result.bands.push_back(report);
       continue;
     }
+    if (const auto unmeasured = unmeasured_prior_pairs(work, table, k, pairs); !unmeasured.empty() && !options.refit_bands) {
+      report.status = "kept from the prior table: its law also serves " + joined(unmeasured) +
+                      " (not in the data); the data's pairs get their own laws (--refit-bands refits the band)";
+      report.coefficients = kept_band_estimates(table.bands[k]);
+      table.bands[k].fit = {{"fitted", false}, {"status", report.status}};
+      for (const auto& p : pairs) stage.own_candidates.push_back({&p, k});
+      result.bands.push_back(report);
+      continue;
+    }
     BandFit fit = fit_band(pointers_to(pairs), prior, options, nullptr, true);
     if (!fit.ok) {
       report.status = "the solver did not converge: kept from the prior table";
@@ -208,7 +245,7 @@ BandStage fit_bands(const Grouped& g, CoefficientTable& table, const Coefficient
     fit.band.E_star_lo_GPa = table.bands[k].E_star_lo_GPa, fit.band.E_star_hi_GPa = table.bands[k].E_star_hi_GPa;
     const auto rows = rows_of(pointers_to(pairs));
     report.status = "fitted";
-    report.coefficients = band_estimates(fit, prior);
+    report.coefficients = band_estimates(fit, prior, options.scale_standard_errors);
     report.fit = goodness(rows, [&](const Observation& o) { return fit.band.e0(o.v_impact_mps, o.E_star_GPa); }, free_count(fit.solve));
     report.v_mps = speed_range(rows);
     report.E_star_GPa = Range{fit.E_lo, fit.E_hi};
@@ -220,6 +257,138 @@ BandStage fit_bands(const Grouped& g, CoefficientTable& table, const Coefficient
     result.bands.push_back(report);
   }
   return stage;
+}
+
+// The data's pairs in kept bands, each with its own logistic (C3, C4 held at the band's when its speeds
+// cannot identify them, as in a band fit). A pair with too few points keeps the band's law, with a warning.
+void fit_own_laws(BandStage& stage, const CoefficientTable& table, const FitOptions& options, FitResult& result) {
+  for (const auto& [pair, k] : stage.own_candidates) {
+    const std::string name = pair->particle + "/" + pair->plate;
+    if (pair->rows.size() < options.min_points) {
+      result.warnings.push_back("pair " + name + ": " + std::to_string(pair->rows.size()) + " points, fewer than " +
+                                std::to_string(options.min_points) + " for its own law: band " + std::to_string(k + 1) +
+                                "'s law (kept from the prior) applies to it");
+      continue;
+    }
+    BandFit fit = fit_band({pair}, table.bands[k], options, nullptr, true);
+    if (!fit.ok) {
+      result.warnings.push_back("pair " + name + ": its own law did not converge: band " + std::to_string(k + 1) + "'s law applies to it");
+      continue;
+    }
+    stage.own.push_back({pair, k, std::move(fit)});
+  }
+}
+
+PairLaw own_law_entry(const OwnLaw& own, const FitOptions& options) {
+  const PairRows& pair = *own.pair;
+  const BandFit& fit = own.fit;
+  PairLaw p;
+  p.particle = pair.particle, p.plate = pair.plate, p.E_star_GPa = pair.E_star_GPa;
+  p.fitted_v_mps = speed_range(pair.rows);
+  p.own = true;
+  p.C1 = fit.band.c(1), p.C2_star = fit.band.C2_star(pair.E_star_GPa), p.C3 = fit.band.c(3), p.C4 = fit.band.c(4);
+  const Propagated se = propagate([](const std::vector<double>& x) { return std::vector<double>{x[kC1], x[kC1] * x[kFLo], x[kC3], x[kC4]}; },
+                                  fit.solve, options.scale_standard_errors);
+  nlohmann::json coefficients;
+  const char* names[4] = {"C1", "C2_star", "C3", "C4"};
+  const bool held[4] = {!fit.setup.free_c1, false, !fit.setup.free_shape, !fit.setup.free_shape};
+  for (size_t i = 0; i < 4; ++i) {
+    coefficients[names[i]] = {{"value", se.value[i]}, {"fixed", held[i]}};
+    if (!held[i]) coefficients[names[i]]["standard_error"] = se.standard_error[i];
+    else coefficients[names[i]]["note"] = i == 0 ? "held at the band's value (--free-c1 fits it)"
+                                                 : "held at the band's value: the pair's speeds are too few or too narrow";
+  }
+  const double chi2_dof = fit.solve.n > free_count(fit.solve) ? fit.solve.chi2 / static_cast<double>(fit.solve.n - free_count(fit.solve)) : kNaN;
+  p.fit = {{"status", "own law: fitted on this pair alone (its band's law was kept for the prior's pairs)"},
+           {"band", own.band + 1}, {"n", pair.rows.size()}, {"chi2_per_dof", chi2_dof}, {"coefficients", coefficients}};
+  return p;
+}
+
+// The table's pairs: the prior's, each replaced by the data's entry for the same pair when there is one
+// (own law, or the band law the refit fitted on it).
+std::vector<PairLaw> assemble_pairs(const CoefficientTable& work, const Grouped& g, const BandStage& stage, const FitResult& result,
+                                    const FitOptions& options) {
+  std::vector<PairLaw> fresh;
+  for (size_t k = 0; k < g.band_pairs.size(); ++k)
+    for (const auto& pair : g.band_pairs[k]) {
+      const auto own = std::find_if(stage.own.begin(), stage.own.end(), [&](const OwnLaw& o) { return o.pair == &pair; });
+      if (own != stage.own.end()) {
+        fresh.push_back(own_law_entry(*own, options));
+      } else if (result.bands[k].status == "fitted") {
+        PairLaw p{pair.particle, pair.plate, pair.E_star_GPa, speed_range(pair.rows), false, 1, 0, 1, 1, {}};
+        p.fit = {{"status", "band law fitted on it"}, {"band", k + 1}, {"n", pair.rows.size()}};
+        fresh.push_back(p);
+      }
+    }
+  std::vector<PairLaw> out;
+  for (const auto& p : work.pairs)
+    if (std::none_of(fresh.begin(), fresh.end(), [&](const PairLaw& f) { return f.is(p.particle, p.plate); })) out.push_back(p);
+  for (auto& p : fresh)
+    if (std::none_of(out.begin(), out.end(), [&](const PairLaw& f) { return f.is(p.particle, p.plate); })) out.push_back(std::move(p));
+  return out;
+}
+
+// e0 of a pair by a table: its own law when it has one, else its band's.
+double pair_e0(const CoefficientTable& t, const PairLaw& p, double v) {
+  if (const PairLaw* entry = t.pair(p.particle, p.plate); entry && entry->own) return entry->e0(v);
+  bool outside = false;
+  return t.bands[static_cast<size_t>(t.nearest_band(p.E_star_GPa, outside))].e0(v, p.E_star_GPa);
+}
+
+// Per pair of the prior in a refitted band (or given an own law now): how far its e moved over its speeds.
+void prior_changes(const CoefficientTable& prior, FitResult& result, const FitOptions& options) {
+  const CoefficientTable& now = result.table;
+  for (const auto& p : prior.pairs) {
+    bool outside = false;
+    const int k = now.nearest_band(p.E_star_GPa, outside);
+    const PairLaw* entry = now.pair(p.particle, p.plate);
+    const bool refitted = result.bands[static_cast<size_t>(k)].status == "fitted" && !(entry && entry->own);
+    const bool own_changed = entry && entry->own &&
+                             (!p.own || entry->C1 != p.C1 || entry->C2_star != p.C2_star || entry->C3 != p.C3 || entry->C4 != p.C4);
+    if (!refitted && !own_changed) continue;
+    PriorPairChange c{p.particle, p.plate, k, Range{0.1, 5}, 0, refitted ? "band refitted" : "own law fitted on its data"};
+    if (p.fitted_v_mps) c.v_mps = *p.fitted_v_mps;
+    else if (const auto& r = prior.bands[static_cast<size_t>(prior.nearest_band(p.E_star_GPa, outside))].fitted_v_mps) c.v_mps = *r;
+    constexpr int kSamples = 65;
+    for (int i = 0; i < kSamples; ++i) {
+      const double v = c.v_mps.lo + (c.v_mps.hi - c.v_mps.lo) * i / (kSamples - 1);
+      c.max_abs_change = std::max(c.max_abs_change, std::abs(pair_e0(now, p, v) - pair_e0(prior, p, v)));
+    }
+    if (c.max_abs_change > options.max_prior_change && refitted)
+      result.warnings.push_back("the refit of band " + std::to_string(k + 1) + " moves " + p.particle + "/" + p.plate + "'s e by up to " +
+                                format_sig(c.max_abs_change, 3) + " over " + format_sig(c.v_mps.lo, 3) + "-" + format_sig(c.v_mps.hi, 3) +
+                                " m/s (more than " + format_sig(options.max_prior_change, 3) +
+                                "): the other pairs' data moved the shared law (docs/fitting.md, \"add a material pair\")");
+    result.prior_changes.push_back(c);
+  }
+}
+
+// Weights that cannot all be right: chi^2/dof far from 1 (cor_std does not describe the scatter) or
+// cor_std spanning orders of magnitude (the most precise rows carry the fit).
+void weight_warnings(const Dataset& data, FitResult& result, const FitOptions& options) {
+  double lo = INFINITY, hi = 0;
+  for (const auto& o : data.rows) lo = std::min(lo, o.cor_std), hi = std::max(hi, o.cor_std);
+  if (hi > options.weight_ratio_warning * lo)
+    result.warnings.push_back("cor_std spans " + format_sig(lo, 2) + " to " + format_sig(hi, 2) + " (weights 1/cor_std^2 differ by " +
+                              format_sig(hi * hi / (lo * lo), 2) + "x): the rows with the smallest cor_std carry the fit; "
+                              "--cor-std-floor S sets a least cor_std");
+  auto check = [&](const std::string& part, const Goodness& g, size_t free) {
+    if (!(g.n > free) || !std::isfinite(g.chi2_per_dof)) return;
+    const double dof = static_cast<double>(g.n - free), spread = 3 * std::sqrt(2 / dof);  // chi^2/dof ~ 1 +- sqrt(2/dof)
+    if (g.chi2_per_dof > std::max(2.0, 1 + spread))
+      result.warnings.push_back(part + ": chi2/dof = " + format_sig(g.chi2_per_dof, 3) + " (n " + std::to_string(g.n) +
+                                "): the scatter is about " + format_sig(std::sqrt(g.chi2_per_dof), 2) +
+                                "x cor_std, so cor_std understates the errors (or the law misfits); " +
+                                (options.scale_standard_errors ? "standard errors are scaled by sqrt(chi2/dof)"
+                                                               : "standard errors are NOT scaled (--standard-errors absolute)"));
+    else if (g.chi2_per_dof < std::min(0.5, 1 - spread))
+      result.warnings.push_back(part + ": chi2/dof = " + format_sig(g.chi2_per_dof, 3) + " (n " + std::to_string(g.n) +
+                                "): the scatter is smaller than cor_std says (cor_std overstates the errors)");
+  };
+  for (const auto& b : result.bands)
+    if (b.status == "fitted") check("band " + std::to_string(b.index), b.fit, 5);
+  for (const auto& t : result.temperature)
+    if (t.status == "fitted") check("temperature factor of " + t.material, t.fit, 2);
 }
 
 struct TemperatureStage {
@@ -271,7 +440,7 @@ TemperatureStage fit_temperatures(const Dataset& data, const Grouped& g, Coeffic
       result.temperature.push_back(report);
       continue;
     }
-    const Propagated se = propagate([](const std::vector<double>& x) { return x; }, s);
+    const Propagated se = propagate([](const std::vector<double>& x) { return x; }, s, options.scale_standard_errors);
     report.status = "fitted";
     report.coefficients = {estimate("A1", s.params[kA1], se.standard_error[kA1], false),
                            estimate("A2", s.params[kA2], se.standard_error[kA2], false),
@@ -317,8 +486,31 @@ void bootstrap(const Grouped& g, const BandStage& bands, const TemperatureStage&
   in.table_bands = table.bands;
   in.materials = temps.materials;
   in.material_start = temps.solutions;
+  for (const auto& own : bands.own) {
+    in.own_pairs.push_back(own.pair);
+    in.own_fits.push_back(own.fit);
+    in.own_priors.push_back(table.bands[own.band]);
+  }
   const BootstrapOutput out = run_bootstrap(in, options);
   result.bootstrap_resamples = options.bootstrap;
+  // The replicates go into the table, so that a DEM can run on each (CoefficientTable::replicate).
+  Replicates reps;
+  reps.count = options.bootstrap;
+  reps.bands.resize(table.bands.size());
+  for (size_t k = 0; k < table.bands.size(); ++k)
+    if (bands.fits[k].ok) reps.bands[k] = out.band_samples[k];
+  reps.temperature.resize(table.temperature.size());
+  for (size_t m = 0; m < temps.materials.size(); ++m)
+    for (size_t f = 0; f < table.temperature.size(); ++f)
+      if (table.temperature[f].material == temps.materials[m].material) reps.temperature[f] = out.material_samples[m];
+  reps.pairs.resize(table.pairs.size());
+  for (size_t p = 0; p < bands.own.size(); ++p)
+    for (size_t q = 0; q < table.pairs.size(); ++q)
+      if (table.pairs[q].own && table.pairs[q].is(bands.own[p].pair->particle, bands.own[p].pair->plate)) {
+        reps.pairs[q] = out.own_samples[p];
+        result.table.pairs[q].fit["bootstrap_failures"] = out.own_failures[p];
+      }
+  result.table.replicates = std::move(reps);
   for (size_t k = 0; k < table.bands.size(); ++k) {
     result.bands[k].bootstrap_failures = out.band_failures[k];
     for (size_t i = 0; i < kBandFreeCoefficients.size(); ++i) {
@@ -346,7 +538,8 @@ double thornton_for(const Observation& o, const MaterialDatabase& db) {
 }
 
 double model_for(const Observation& o, int band, const CoefficientTable& table, const FitOptions& options) {
-  const double e0 = table.bands[static_cast<size_t>(band)].e0(o.v_impact_mps, o.E_star_GPa);
+  const PairLaw* own = table.pair(o.particle, o.plate);
+  const double e0 = own && own->own ? own->e0(o.v_impact_mps) : table.bands[static_cast<size_t>(band)].e0(o.v_impact_mps, o.E_star_GPa);
   if (is_room(o, options)) return e0;  // room rows are modelled by e0, as fitted
   const auto* f = table.temperature_factor(o.particle);
   return f ? f->factor(*o.temperature_K) * e0 : e0;
@@ -383,7 +576,8 @@ PairReport pair_report(const std::vector<const Observation*>& rows, const std::v
     return r;
   }
   r.fitted = true;
-  const Propagated p = propagate([](const std::vector<double>& x) { return std::vector<double>{x[kC1], x[kC1] * x[kFLo], x[kC3], x[kC4]}; }, fit.solve);
+  const Propagated p = propagate([](const std::vector<double>& x) { return std::vector<double>{x[kC1], x[kC1] * x[kFLo], x[kC3], x[kC4]}; }, fit.solve,
+                                 options.scale_standard_errors);
   const char* names[4] = {"C1", "C2*", "C3", "C4"};
   const bool held[4] = {!fit.setup.free_c1, false, false, false};
   for (size_t i = 0; i < 4; ++i) r.logistic.push_back(estimate(names[i], p.value[i], held[i] ? kNaN : p.standard_error[i], held[i]));
@@ -479,12 +673,20 @@ void record_fit_statistics(FitResult& result) {
 FitResult fit_dataset(const Dataset& data, const CoefficientTable& prior, const MaterialDatabase& materials,
                       const FitOptions& options) {
   const auto started = std::chrono::steady_clock::now();
-  if (data.rows.empty()) throw Error(data.source_name + ": no usable rows (" + std::to_string(data.dropped_total()) + " dropped)");
+  if (data.rows.empty()) {
+    std::string reasons;
+    for (const auto& [reason, count] : data.dropped)
+      reasons += "; " + std::to_string(count) + ": " + reason + " (first at " + data.first_dropped_at.at(reason) + ")" +
+                 (reason.rfind("unknown material", 0) == 0 ? " - add it with --materials FILE (columns of materials.csv) or give E_star_GPa" : "");
+    throw Error(data.source_name + ": no usable rows (" + std::to_string(data.dropped_total()) + " dropped" + reasons + ")");
+  }
   FitResult result;
   const CoefficientTable work = working_table(prior, options);
   result.table = work;
   Grouped g = group_rows(data, result.table, options);
-  const BandStage bands = fit_bands(g, result.table, work, options, result);
+  BandStage bands = fit_bands(g, result.table, work, options, result);
+  fit_own_laws(bands, result.table, options, result);
+  result.table.pairs = assemble_pairs(work, g, bands, result, options);
   const TemperatureStage temps = fit_temperatures(data, g, result.table, prior, materials, options, result);
   bootstrap(g, bands, temps, result.table, options, result);
   for (size_t i = 0; i < data.rows.size(); ++i) {
@@ -499,6 +701,14 @@ FitResult fit_dataset(const Dataset& data, const CoefficientTable& prior, const 
   result.table.metadata = provenance(data, prior, options, g.edge_notes);
   result.pairs = pair_reports(data, result, result.table, bands, materials, options);
   record_fit_statistics(result);
+  prior_changes(prior, result, options);
+  weight_warnings(data, result, options);
+  nlohmann::json changes = nlohmann::json::array();
+  for (const auto& c : result.prior_changes)
+    changes.push_back({{"pair", c.particle + "/" + c.plate}, {"band", c.band + 1}, {"v_mps", {c.v_mps.lo, c.v_mps.hi}},
+                       {"max_abs_change", c.max_abs_change}, {"why", c.why}});
+  result.table.metadata["prior_pair_changes"] = changes;
+  result.table.metadata["warnings"] = result.warnings;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return result;
 }

@@ -52,12 +52,17 @@ double row_temperature_K(const Observation& o, const FitOptions& options);
 struct Propagated {
   std::vector<double> value, standard_error;
 };
-Propagated propagate(const std::function<std::vector<double>(const std::vector<double>&)>& g, const SolveResult& s);
+// scale = false: the covariance of the weights as given (cor_std taken as the true errors).
+Propagated propagate(const std::function<std::vector<double>(const std::vector<double>&)>& g, const SolveResult& s,
+                     bool scale = true);
 
 // Percentile bootstrap: per resample, every band's pairs and every material's rows are resampled with
 // replacement within their groups and refitted from the full fit's solution.
 struct BootstrapInput {
   std::vector<std::vector<const PairRows*>> band_pairs;  // per band, empty when not fitted
+  std::vector<const PairRows*> own_pairs;                // pairs with their own law (in kept bands)
+  std::vector<BandFit> own_fits;                         // their full fits, as start points
+  std::vector<Band> own_priors;                          // the band each own law was fitted against
   std::vector<BandFit> band_fits;                        // the full fit's, as start points
   std::vector<Band> table_bands;
   std::vector<MaterialRows> materials;
@@ -66,7 +71,8 @@ struct BootstrapInput {
 struct BootstrapOutput {
   std::vector<std::vector<std::array<double, 5>>> band_samples;  // [band][resample]
   std::vector<std::vector<std::array<double, 2>>> material_samples;
-  std::vector<size_t> band_failures, material_failures;
+  std::vector<std::vector<std::array<double, 4>>> own_samples;  // [own pair][resample]: C1, C2*, C3, C4
+  std::vector<size_t> band_failures, material_failures, own_failures;
 };
 BootstrapOutput run_bootstrap(const BootstrapInput& in, const FitOptions& options);
 

@@ -65,16 +65,26 @@ double RestitutionLaw::temperature_part(double T_K, const std::string& material,
 
 Evaluation RestitutionLaw::evaluate(double v, double E_star, std::optional<double> T,
                                     const std::string& temperature_material) const {
+  return evaluate(v, E_star, T, temperature_material, nullptr);
+}
+
+Evaluation RestitutionLaw::evaluate(double v, double E_star, std::optional<double> T, const std::string& temperature_material,
+                                    const PairLaw* pair) const {
   if (!std::isfinite(v) || v < 0) throw Error("impact speed must be a finite number >= 0, got " + format_double(v));
   if (!std::isfinite(E_star) || E_star <= 0) throw Error("E* must be a finite number > 0 GPa, got " + format_double(E_star));
   if (T && (!std::isfinite(*T) || *T <= 0)) throw Error("temperature must be a finite number > 0 K, got " + format_double(*T));
   Evaluation out;
   bool outside = false;
   out.band_index = table_.nearest_band(E_star, outside);
-  if (outside) out.warnings |= kEStarOutsideBands;
   const Band& band = table_.bands[static_cast<size_t>(out.band_index)];
-  if (band.fitted_v_mps && !band.fitted_v_mps->contains(v)) out.warnings |= kSpeedOutsideFittedRange;
-  out.e0 = band.e0(v, E_star);
+  if (pair && pair->own) {
+    if (pair->fitted_v_mps && !pair->fitted_v_mps->contains(v)) out.warnings |= kSpeedOutsideFittedRange;
+    out.e0 = pair->e0(v);
+  } else {
+    if (outside) out.warnings |= kEStarOutsideBands;
+    if (band.fitted_v_mps && !band.fitted_v_mps->contains(v)) out.warnings |= kSpeedOutsideFittedRange;
+    out.e0 = band.e0(v, E_star);
+  }
   if (T) out.temperature_factor = temperature_part(*T, temperature_material, out);
   out.e = clamp_e(out.e0 * out.temperature_factor, table_.e_min, table_.e_max, out);
   if (options_.strict && (out.warnings & kRefusedInStrictMode)) refuse_if_strict(out, v, E_star, T);

@@ -76,6 +76,9 @@ std::string fit_summary(const FitResult& r, const Dataset& data) {
   for (const auto& [reason, count] : data.dropped)
     out << "  dropped " << count << ": " << reason << " (first at " << data.first_dropped_at.at(reason) << ")\n";
   if (data.cor_std_filled) out << "  " << data.cor_std_filled << " rows without cor_std got the median of the others\n";
+  if (data.cor_std_floored) out << "  " << data.cor_std_floored << " rows had cor_std raised to the floor (--cor-std-floor)\n";
+  if (data.flagged_kept)
+    out << "  " << data.flagged_kept << " rows carry flags and were used (--exclude-flag WORD drops rows flagged WORD)\n";
   for (const auto& note : r.table.metadata.value("edges", std::vector<std::string>{})) out << "  note: " << note << "\n";
   bands_section(out, r);
   temperature_section(out, r);
@@ -83,6 +86,13 @@ std::string fit_summary(const FitResult& r, const Dataset& data) {
   out << "Overall: law RMSE " << fixed(r.overall.rmse, 4) << " R2 " << fixed(r.overall.r2) << " (n " << r.overall.n
       << ");  Thornton RMSE " << fixed(r.overall_thornton.rmse, 4) << " R2 " << fixed(r.overall_thornton.r2) << " (n "
       << r.overall_thornton.n << ")\n";
+  if (!r.prior_changes.empty()) {
+    out << "Prior pairs whose law this fit changed (max |e change| over the pair's speeds, room temperature):\n";
+    for (const auto& c : r.prior_changes)
+      out << "  " << padded(c.particle + "/" + c.plate, 34) << "band " << c.band + 1 << "  " << fixed(c.v_mps.lo, 2) << "-"
+          << fixed(c.v_mps.hi, 2) << " m/s  " << fixed(c.max_abs_change, 4) << "  (" << c.why << ")\n";
+  }
+  for (const auto& w : r.warnings) out << "warning: " << w << "\n";
   out << "Fitted with " << r.bootstrap_resamples << " bootstrap resamples in " << fixed(r.seconds, 2) << " s\n";
   return out.str();
 }

@@ -1,5 +1,6 @@
 #include "cor/fitting/synthetic.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -9,6 +10,7 @@
 #include "cor/common/strings.hpp"
 #include "cor/fitting/dataset.hpp"
 #include "cor/fitting/law.hpp"
+#include "thesis_pairs.hpp"
 
 namespace cor::fitting {
 
@@ -89,6 +91,21 @@ std::vector<std::string> header_comments(const SyntheticOptions& o) {
 }
 
 }  // namespace
+
+std::vector<PairLaw> detail::thesis_table_pairs() {
+  std::vector<PairLaw> pairs;
+  for (const auto& c : cases()) {
+    PairLaw p;
+    p.particle = c.particle, p.plate = c.plate;
+    p.E_star_GPa = effective_modulus_GPa(c.E_a, c.nu_a, c.E_b, c.nu_b);
+    Range v{c.speeds.front().lo, c.speeds.front().hi};
+    for (const auto& s : c.speeds) v.lo = std::min(v.lo, s.lo), v.hi = std::max(v.hi, s.hi);
+    p.fitted_v_mps = v;
+    p.fit = {{"source", "thesis Table 6.1; speeds of the Table 3.13 reference assigned to the pair"}};
+    pairs.push_back(p);
+  }
+  return pairs;
+}
 
 std::string make_synthetic_dataset(const CoefficientTable& truth_table, const SyntheticOptions& options) {
   CoefficientTable unclamped = truth_table;

@@ -5,6 +5,8 @@
 
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
+#include "cor/common/strings.hpp"
+#include "thesis_pairs.hpp"
 
 namespace cor::fitting {
 
@@ -99,6 +101,103 @@ TemperatureFactor factor_from_json(const nlohmann::json& j, const std::string& w
   return f;
 }
 
+nlohmann::json pair_json(const PairLaw& p) {
+  nlohmann::json j = {{"particle", p.particle}, {"plate", p.plate}, {"E_star_GPa", p.E_star_GPa},
+                      {"fitted_v_mps", range_json(p.fitted_v_mps)}, {"own_law", p.own}};
+  if (p.own) j["C1"] = p.C1, j["C2_star"] = p.C2_star, j["C3"] = p.C3, j["C4"] = p.C4;
+  j["fit"] = p.fit;
+  return j;
+}
+
+std::string text(const nlohmann::json& obj, const std::string& key, const std::string& where) {
+  const auto& value = member(obj, key, where);
+  if (!value.is_string() || value.get<std::string>().empty()) throw Error(where + "." + key + ": expected a name");
+  return value.get<std::string>();
+}
+
+PairLaw pair_from_json(const nlohmann::json& j, const std::string& where) {
+  PairLaw p;
+  p.particle = text(j, "particle", where);
+  p.plate = text(j, "plate", where);
+  p.E_star_GPa = number(j, "E_star_GPa", where);
+  p.fitted_v_mps = optional_range(j, "fitted_v_mps", where);
+  if (auto own = j.find("own_law"); own != j.end()) {
+    if (!own->is_boolean()) throw Error(where + ".own_law: expected true or false");
+    p.own = own->get<bool>();
+  }
+  if (p.own) p.C1 = number(j, "C1", where), p.C2_star = number(j, "C2_star", where), p.C3 = number(j, "C3", where),
+             p.C4 = number(j, "C4", where);
+  if (auto fit = j.find("fit"); fit != j.end()) p.fit = *fit;
+  return p;
+}
+
+template <size_t N>
+nlohmann::json samples_json(const std::vector<std::vector<std::array<double, N>>>& parts) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& part : parts) {
+    nlohmann::json rows = nlohmann::json::array();
+    for (const auto& r : part) {
+      nlohmann::json row = nlohmann::json::array();
+      for (double x : r) row.push_back(std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr));
+      rows.push_back(row);
+    }
+    out.push_back(rows);
+  }
+  return out;
+}
+
+template <size_t N>
+std::vector<std::vector<std::array<double, N>>> samples_from_json(const nlohmann::json& j, const std::string& key, size_t parts,
+                                                                  size_t count, const std::string& where) {
+  const auto& list = member(j, key, where);
+  if (!list.is_array() || list.size() != parts)
+    throw Error(where + "." + key + ": expected " + std::to_string(parts) + " entries (one per " + key + " entry of the table)");
+  std::vector<std::vector<std::array<double, N>>> out(parts);
+  for (size_t k = 0; k < parts; ++k) {
+    const auto& rows = list[k];
+    if (!rows.is_array() || (!rows.empty() && rows.size() != count))
+      throw Error(where + "." + key + "[" + std::to_string(k) + "]: expected none or " + std::to_string(count) + " replicates");
+    for (const auto& row : rows) {
+      if (!row.is_array() || row.size() != N) throw Error(where + "." + key + "[" + std::to_string(k) + "]: expected rows of " + std::to_string(N) + " numbers");
+      std::array<double, N> values{};
+      for (size_t i = 0; i < N; ++i) values[i] = row[i].is_number() ? row[i].get<double>() : kNaN;
+      out[k].push_back(values);
+    }
+  }
+  return out;
+}
+
+nlohmann::json replicates_json(const Replicates& r) {
+  return {{"count", r.count},
+          {"method", "bootstrap: rows resampled with replacement within each pair (and temperature), each part refitted"},
+          {"bands_columns", {"C1", "C3", "C4", "C5", "C7"}},
+          {"bands", samples_json(r.bands)},
+          {"temperature_columns", {"A1", "A2"}},
+          {"temperature", samples_json(r.temperature)},
+          {"pairs_columns", {"C1", "C2_star", "C3", "C4"}},
+          {"pairs", samples_json(r.pairs)}};
+}
+
+Replicates replicates_from_json(const nlohmann::json& j, const CoefficientTable& t, const std::string& where) {
+  Replicates r;
+  const auto& count = member(j, "count", where);
+  if (!count.is_number_unsigned()) throw Error(where + ".count: expected a whole number");
+  r.count = count.get<size_t>();
+  r.bands = samples_from_json<5>(j, "bands", t.bands.size(), r.count, where);
+  r.temperature = samples_from_json<2>(j, "temperature", t.temperature.size(), r.count, where);
+  r.pairs = samples_from_json<4>(j, "pairs", t.pairs.size(), r.count, where);
+  return r;
+}
+
+template <size_t N>
+bool all_finite(const std::vector<std::vector<std::array<double, N>>>& parts, size_t i) {
+  for (const auto& part : parts)
+    if (!part.empty())
+      for (double x : part[i])
+        if (!std::isfinite(x)) return false;
+  return true;
+}
+
 void validate_band(const Band& b, const std::string& where) {
   if (!(b.E_star_lo_GPa >= 0 && b.E_star_lo_GPa < b.E_star_hi_GPa))
     throw Error(where + ": need 0 <= E_star_lo_GPa < E_star_hi_GPa");
@@ -143,6 +242,7 @@ CoefficientTable CoefficientTable::thesis_default() {
   // Table 6.3, with the temperatures of Table 3.12 (30-310 C glass, 30-150 C polypropylene).
   t.temperature = {{"glass", 1073, 0.073, 0.91, Range{303.15, 583.15}, {{"source", "thesis Table 6.3"}}},
                    {"polypropylene", 433, 0.034, 0.99, Range{303.15, 423.15}, {{"source", "thesis Table 6.3"}}}};
+  t.pairs = detail::thesis_table_pairs();
   t.metadata = {{"source", "thesis Tables 6.2 and 6.3 (Section 6.5)"},
                 {"note", "speeds of Table 3.13 (0.09-5.52 m/s) taken as every band's fitted range"}};
   return t;
@@ -163,6 +263,9 @@ nlohmann::json CoefficientTable::to_json() const {
   for (const auto& band : bands) j["bands"].push_back(band_json(band));
   j["temperature"] = nlohmann::json::array();
   for (const auto& f : temperature) j["temperature"].push_back(factor_json(f));
+  j["pairs"] = nlohmann::json::array();
+  for (const auto& p : pairs) j["pairs"].push_back(pair_json(p));
+  if (replicates) j["replicates"] = replicates_json(*replicates);
   j["metadata"] = metadata;
   return j;
 }
@@ -183,6 +286,13 @@ CoefficientTable CoefficientTable::from_json(const nlohmann::json& j, const std:
     for (size_t i = 0; i < temps->size(); ++i)
       t.temperature.push_back(factor_from_json((*temps)[i], source_name + ".temperature[" + std::to_string(i) + "]"));
   }
+  if (auto pairs = j.find("pairs"); pairs != j.end()) {
+    if (!pairs->is_array()) throw Error(source_name + ".pairs: expected an array");
+    for (size_t i = 0; i < pairs->size(); ++i)
+      t.pairs.push_back(pair_from_json((*pairs)[i], source_name + ".pairs[" + std::to_string(i) + "]"));
+  }
+  if (auto reps = j.find("replicates"); reps != j.end() && !reps->is_null())
+    t.replicates = replicates_from_json(*reps, t, source_name + ".replicates");
   if (auto meta = j.find("metadata"); meta != j.end()) t.metadata = *meta;
   t.validate(source_name);
   return t;
@@ -216,7 +326,77 @@ void CoefficientTable::validate(const std::string& source_name) const {
     if (!(f.T_melt_K > 0) || !std::isfinite(f.A1) || !std::isfinite(f.A2)) throw Error(where + ": need T_melt_K > 0 and finite A1, A2");
     if (temperature_factor(f.material) != &f) throw Error(where + ": listed twice");
   }
+  for (const auto& p : pairs) {
+    const std::string where = source_name + ": pair " + p.particle + "/" + p.plate;
+    if (!(p.E_star_GPa > 0)) throw Error(where + ": E_star_GPa must be > 0");
+    if (p.own && !(p.C1 > 0 && p.C1 <= 1 && p.C3 > 0 && p.C4 > 0 && std::isfinite(p.C2_star)))
+      throw Error(where + ": its own law needs C1 in (0, 1], C3 > 0, C4 > 0 and a finite C2_star");
+    if (pair(p.particle, p.plate) != &p) throw Error(where + ": listed twice");
+  }
   if (!(e_min >= 0 && e_min < e_max && e_max <= 1)) throw Error(source_name + ": need 0 <= e_min < e_max <= 1");
+}
+
+double PairLaw::e0(double v_mps) const { return (C1 - C2_star) / (1.0 + std::pow(v_mps / C3, C4)) + C2_star; }
+
+bool PairLaw::is(const std::string& a, const std::string& b) const {
+  return (particle == a && plate == b) || (particle == b && plate == a);
+}
+
+const PairLaw* CoefficientTable::pair(const std::string& a, const std::string& b) const {
+  for (const auto& p : pairs)
+    if (p.is(a, b)) return &p;
+  return nullptr;
+}
+
+size_t CoefficientTable::replicate_count() const {
+  if (!replicates) return 0;
+  size_t n = 0;
+  for (size_t i = 0; i < replicates->count; ++i)
+    n += all_finite(replicates->bands, i) && all_finite(replicates->temperature, i) && all_finite(replicates->pairs, i);
+  return n;
+}
+
+CoefficientTable CoefficientTable::replicate(size_t wanted) const {
+  const size_t available = replicate_count();
+  if (wanted >= available)
+    throw Error("replicate " + std::to_string(wanted) + " asked of a table with " + std::to_string(available) +
+                " complete replicates" + (replicates ? "" : " (it has none: fit with --bootstrap N to keep them)"));
+  size_t i = 0;
+  for (size_t seen = 0;; ++i)
+    if (all_finite(replicates->bands, i) && all_finite(replicates->temperature, i) && all_finite(replicates->pairs, i) &&
+        seen++ == wanted)
+      break;
+  CoefficientTable t = *this;
+  t.replicates.reset();
+  for (size_t k = 0; k < bands.size(); ++k)
+    if (!replicates->bands[k].empty()) {
+      const auto& c = replicates->bands[k][i];
+      Band& b = t.bands[k];
+      b.C[0] = c[0], b.C[2] = c[1], b.C[3] = c[2], b.C[4] = c[3], b.C[6] = c[4];
+    }
+  for (size_t m = 0; m < temperature.size(); ++m)
+    if (!replicates->temperature[m].empty())
+      t.temperature[m].A1 = replicates->temperature[m][i][0], t.temperature[m].A2 = replicates->temperature[m][i][1];
+  for (size_t p = 0; p < pairs.size(); ++p)
+    if (!replicates->pairs[p].empty()) {
+      const auto& c = replicates->pairs[p][i];
+      t.pairs[p].C1 = c[0], t.pairs[p].C2_star = c[1], t.pairs[p].C3 = c[2], t.pairs[p].C4 = c[3];
+    }
+  t.metadata["replicate"] = i;
+  return t;
+}
+
+std::vector<std::string> CoefficientTable::band_gaps() const {
+  std::vector<std::string> gaps;
+  for (size_t i = 1; i < bands.size(); ++i)
+    if (bands[i].E_star_lo_GPa > bands[i - 1].E_star_hi_GPa) {
+      // Built by append: GCC 12 flags `"(" + std::string` with a false -Wrestrict.
+      std::string gap = "(";
+      gap += format_sig(bands[i - 1].E_star_hi_GPa);
+      gap += ", " + format_sig(bands[i].E_star_lo_GPa) + "] GPa between bands " + std::to_string(i) + " and " + std::to_string(i + 1);
+      gaps.push_back(gap);
+    }
+  return gaps;
 }
 
 int CoefficientTable::band_containing(double E_star_GPa) const {

@@ -38,8 +38,9 @@ struct CfdCase {
 
 // `restitution` replaces the DEM part's restitution section when given ("constant:E" or "table").
 // Throws cor::Error naming the field.
-CfdCase load_cfd_case(const std::filesystem::path& path, const std::optional<std::string>& restitution = {});
+CfdCase load_cfd_case(const std::filesystem::path& path, const std::optional<std::string>& restitution = {},
+                      const dem::RestitutionOverrides& overrides = {});
 CfdCase cfd_case_from_json(nlohmann::json j, const std::filesystem::path& base_dir, const std::string& name,
-                           const std::optional<std::string>& restitution = {});
+                           const std::optional<std::string>& restitution = {}, const dem::RestitutionOverrides& overrides = {});
 
 }  // namespace cor::cfd

@@ -16,12 +16,14 @@
 #include <vector>
 
 #include "cor/cfd/case.hpp"
+#include "cor/dem/run.hpp"
 
 namespace cor::cfd {
 
 struct CfdRunOptions {
   std::filesystem::path out_dir;
   bool progress = true;
+  long max_steps = dem::RunOptions::kDefaultMaxSteps;  // settling steps beyond it are refused (dem::check_step_count)
 };
 
 nlohmann::json run_cfd_case(const CfdCase& c, const CfdRunOptions& options);
@@ -65,6 +67,9 @@ struct CaseFileRun {
   std::optional<std::string> restitution;  // "constant:E" or "table" replaces the case's
   int threads = 0;                         // > 0: the DEM's thread count (the case's otherwise)
   bool quiet = false;                      // no progress bars, no report line
+  dem::RestitutionOverrides overrides;     // --nearest-band; an ensemble's replicate
+  long max_steps = dem::RunOptions::kDefaultMaxSteps;  // --max-steps
+  size_t ensemble = 0;                     // --ensemble N: N replicate tables (cfd/ensemble.hpp)
 };
 
 // True when the file is a JSON object with a "gas" section (a CFD-DEM case, not a DEM-only one). A file

@@ -29,8 +29,17 @@ struct Case {
   bool setup_threads_auto = true;  // threads not fixed by the case or the command line: probe 1 vs all
 };
 
+// What the command line may change in a case's restitution section before it is read
+// (restitution.nearest_band, restitution.replicate).
+struct RestitutionOverrides {
+  bool nearest_band = false;          // true: set nearest_band
+  std::optional<size_t> replicate;    // the table's bootstrap replicate to use
+};
+// `restitution` is the case's (the DEM section's) "restitution" object, created when absent.
+void apply_restitution_overrides(nlohmann::json& dem_case, const RestitutionOverrides& overrides);
+
 // Paths inside the case (positions file, table, materials) are relative to the case file's folder.
-Case load_case(const std::filesystem::path& path);
+Case load_case(const std::filesystem::path& path, const RestitutionOverrides& overrides = {});
 Case case_from_json(const nlohmann::json& j, const std::filesystem::path& base_dir, const std::string& name);
 
 }  // namespace cor::dem

@@ -2,6 +2,7 @@
 // The thesis's free-fall validation (Section 6.6, Figures 6.8-6.11): one sphere released from rest at a
 // height onto a plate; the first bounce's impact and rebound speeds, the effective COR and the rebound
 // apex, for any restitution kind.
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <optional>
@@ -25,6 +26,7 @@ struct FreefallSetup {
   double gravity_mps2 = 9.81;
   double steps_per_contact = 200;     // one particle is cheap: resolve the contact finely (e to ~0.05%)
   bool damping_at_half_step = false;  // true: LAMMPS/LIGGGHTS's damping (see SimulationSetup)
+  long max_steps = 100'000'000;       // a drop needing more steps is refused (RunOptions::max_steps)
 };
 
 struct DropResult {
@@ -37,7 +39,16 @@ struct DropResult {
   double rebound_height_m = 0;   // the bottom's apex after the first bounce
   double contact_duration_s = 0;
   long steps = 0;
+  // With an uncertainty ensemble (the same drop on each bootstrap replicate of the table): the 2.5 %, 50 %
+  // and 97.5 % values over the replicates; NaN without one.
+  double cor_effective_p025 = NAN, cor_effective_p50 = NAN, cor_effective_p975 = NAN;
+  double rebound_height_p025_m = NAN, rebound_height_p975_m = NAN;
+  size_t replicates = 0;
 };
+
+// Fills each result's percentiles from the same drops run on the replicates (replicate_runs[r][i] is
+// result i's drop on replicate r).
+void add_uncertainty(std::vector<DropResult>& results, const std::vector<std::vector<DropResult>>& replicate_runs);
 
 // One drop. Throws cor::Error for bad parameters or if the bounce does not complete.
 DropResult simulate_drop(const FreefallSetup& setup, double drop_height_m,
@@ -47,8 +58,9 @@ DropResult simulate_drop(const FreefallSetup& setup, double drop_height_m,
 struct MeasuredBounce {
   double v_impact_mps = 0, cor = 0, rebound_height_m = 0;
 };
-// Reads `v_impact_mps` and `cor` from a dataset CSV (the tracker's/fitting's dataset.csv). When the file
-// has particle_material/plate_material columns and materials are given, only matching rows are kept.
+// Reads `v_impact_mps` and `cor` from a dataset CSV (the tracker's/fitting's dataset.csv). When materials
+// are given and the file names them (columns particle/plate, as dataset.csv has, or
+// particle_material/plate_material), only the rows of that pair are kept.
 std::vector<MeasuredBounce> read_measured_bounces(const std::filesystem::path& dataset, double gravity_mps2,
                                                   const std::string& particle_material = "",
                                                   const std::string& plate_material = "");

@@ -21,9 +21,22 @@ struct ImpactInfo {
   bool partner_is_wall = false;
 };
 
+// How the contacts of a run used a dynamic law: counted at each new contact (thread-safe), reported in
+// summary.json and on stdout. The constant kind counts nothing.
+struct RestitutionUsage {
+  long contacts = 0;             // contacts the law was asked for
+  long clamped = 0;              // the table's clamp [e_min, e_max] applied
+  long capped = 0;               // the DEM's low-speed cap e_max applied (LowSpeedRule)
+  long below_slow_speed = 0;     // evaluated at slow_speed_mps instead of the contact's speed
+  long outside_speed_range = 0;  // speed outside the speeds the band (or pair law) was fitted on
+  long nearest_band = 0;         // E* in no band: the nearest band's law (only with nearest_band allowed)
+  long outside_temperature_range = 0;  // temperature outside the factor's fitted temperatures, or near melting
+};
+
 class RestitutionModel {
  public:
   virtual ~RestitutionModel() = default;
+  virtual RestitutionUsage usage() const { return {}; }
   // e in (0, 1] for this impact. Must be safe to call from several threads at once.
   virtual double coefficient(const ImpactInfo& impact) const = 0;
   // "constant 0.9", "table thesis default", ...: goes into outputs (the `law` column).
@@ -50,6 +63,11 @@ struct RestitutionSpec {
   std::optional<std::filesystem::path> table;  // kind table: a coefficient table JSON; default the thesis's
   std::optional<std::filesystem::path> materials_file;  // table/thornton: materials beyond the bundled ones
   LowSpeedRule low_speed;
+  // kind table: a pair whose E* is in no band (or a table whose bands leave gaps) is refused unless this
+  // is set; then the nearest band's law is used and counted (RestitutionUsage::nearest_band).
+  bool nearest_band = false;
+  // kind table: use the table's bootstrap replicate with this index instead of its best fit.
+  std::optional<size_t> replicate;
 };
 
 // Builds the model for the given material names (index = material index of particles and walls).

@@ -14,7 +14,14 @@ struct RunOptions {
   std::filesystem::path out_dir;                 // where the outputs go
   std::optional<std::filesystem::path> summary;  // extra copy of summary.json
   bool progress = true;
+  // A run needing more steps than this is refused before it starts (an absurd stiffness or time step makes
+  // a short run take days); raise it to run one anyway.
+  long max_steps = kDefaultMaxSteps;
+  static constexpr long kDefaultMaxSteps = 100'000'000;
 };
+
+// Throws cor::Error stating the step count and what sets it when steps > max_steps.
+void check_step_count(long steps, long max_steps, double dt_s, const std::string& what);
 
 nlohmann::json run_case(Case c, const RunOptions& options);
 

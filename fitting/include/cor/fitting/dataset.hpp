@@ -20,10 +20,12 @@ struct Observation {
   double E_star_GPa = 0;               // from the row's E_star_GPa or Eq. 61 on the materials
   bool E_star_from_row = false;        // then particle/plate are labels only
   std::string where;                   // "file:line"
+  bool flagged = false;                // the flags field is not empty (used unless --exclude-flag names it)
 };
 
 struct DatasetOptions {
   std::vector<std::string> exclude_flags;  // rows whose flags field holds one of these words are dropped
+  double cor_std_floor = 0;                // cor_std below it is raised to it (0: none)
 };
 
 struct Dataset {
@@ -32,6 +34,8 @@ struct Dataset {
   std::map<std::string, size_t> dropped;  // reason -> count
   std::map<std::string, std::string> first_dropped_at;  // reason -> "file:line" of the first such row
   size_t cor_std_filled = 0;  // rows without a usable cor_std, given the median of the others
+  size_t cor_std_floored = 0; // rows whose cor_std was raised to DatasetOptions::cor_std_floor
+  size_t flagged_kept = 0;    // rows with a non-empty flags field that were used (not excluded)
   std::string source_name;
 
   size_t dropped_total() const;

@@ -8,6 +8,7 @@
 //   3. per particle material: A1, A2 of Eq. 67 on all its rows against the fitted room-temperature e0;
 //   4. standard errors from the Ceres covariance, percentile bootstrap intervals, goodness of fit,
 //      leave-one-pair-out cross-validation per band, and Thornton's model on the same rows.
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <optional>
@@ -38,6 +39,14 @@ struct FitOptions {
   double room_temperature_K = 303.15, room_tolerance_K = 10;  // rows within it (or without T) are "room"
   std::vector<double> band_edges_GPa;  // empty: the prior table's edges
   bool cross_validate = true;
+  // A band whose prior law also serves pairs the data does not hold is kept, and the data's pairs in it
+  // get their own laws; true refits such a band too (and reports how far it moves those pairs).
+  bool refit_bands = false;
+  double max_prior_change = 0.01;  // warn when a refit moves a prior pair's e by more than this
+  // Standard errors from the covariance scaled by chi^2/dof (the scatter sets the error), or false: from
+  // cor_std as given (absolute weights).
+  bool scale_standard_errors = true;
+  double weight_ratio_warning = 100;  // warn when the largest cor_std exceeds the smallest by this factor
 };
 
 // One fitted (or held) parameter.
@@ -97,8 +106,19 @@ struct PointResult {
   double e_thornton = kNaN;  // NaN when a material or the diameter is unknown
 };
 
+// How far the refit moved the law of a pair the prior table was fitted on, over that pair's speeds.
+struct PriorPairChange {
+  std::string particle, plate;
+  int band = -1;
+  Range v_mps;
+  double max_abs_change = 0;  // max |e0_new - e0_prior| over v_mps (room temperature, unclamped)
+  std::string why;            // "band refitted", "own law fitted", "band kept"
+};
+
 struct FitResult {
   CoefficientTable table;
+  std::vector<PriorPairChange> prior_changes;
+  std::vector<std::string> warnings;  // weights, chi^2/dof, prior pairs moved: printed by `cor fit`
   std::vector<PairReport> pairs;
   std::vector<BandReport> bands;
   std::vector<TemperatureReport> temperature;
@@ -107,6 +127,10 @@ struct FitResult {
   size_t bootstrap_resamples = 0;
   double seconds = 0;
 };
+
+// 2.5 %, 50 % and 97.5 % percentiles (linear interpolation between order statistics; non-finite values
+// left out; NaN when none is left).
+std::array<double, 3> percentiles_025_50_975(std::vector<double> values);
 
 // Fits `data` starting from (and keeping what cannot be fitted of) `prior`. Never throws for data that
 // merely cannot be fitted: those parts carry a status/refusal. Throws cor::Error when nothing is usable.

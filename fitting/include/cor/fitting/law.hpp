@@ -62,6 +62,17 @@ class RestitutionLaw {
            const std::string& temperature_material = "") const {
     return evaluate(v_impact_mps, E_star_GPa, temperature_K, temperature_material).e;
   }
+  // For a pair with its own law in the table (`pair` from table().pair(a, b) with own = true): that law's
+  // e0 and fitted speeds instead of the band's (band_index still names the band E* falls in, and E*
+  // outside every band is then no warning). pair == nullptr or own == false: the band law, as above.
+  Evaluation evaluate(double v_impact_mps, double E_star_GPa, std::optional<double> temperature_K,
+                      const std::string& temperature_material, const PairLaw* pair) const;
+  // The same by material names (the pair's entry looked up, E* given).
+  Evaluation evaluate_pair(double v_impact_mps, const std::string& material_a, const std::string& material_b,
+                           double E_star_GPa, std::optional<double> temperature_K = std::nullopt,
+                           const std::string& temperature_material = "") const {
+    return evaluate(v_impact_mps, E_star_GPa, temperature_K, temperature_material, table_.pair(material_a, material_b));
+  }
 
   const CoefficientTable& table() const { return table_; }
   const LawOptions& options() const { return options_; }

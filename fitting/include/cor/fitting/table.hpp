@@ -51,9 +51,36 @@ struct TemperatureFactor {
   double factor(double T_K) const;
 };
 
+// A material pair the table knows by name (either order): what a band law was fitted on (own = false: the
+// band's law applies, and a refit of that band reports how much it moves this pair), or a pair with its
+// own logistic e0(v) = (C1 - C2*) / (1 + (v/C3)^C4) + C2* (own = true), used for that pair instead of
+// its band's law (docs/fitting.md, "Refits that change only what was measured").
+struct PairLaw {
+  std::string particle, plate;
+  double E_star_GPa = 0;
+  std::optional<Range> fitted_v_mps;  // the speeds the pair was measured at
+  bool own = false;
+  double C1 = 1, C2_star = 0, C3 = 1, C4 = 1;  // own = true only
+  nlohmann::json fit;
+  double e0(double v_mps) const;
+  bool is(const std::string& material_a, const std::string& material_b) const;
+};
+
+// Resampled coefficient sets (the fit's bootstrap), so that a user of the table can run the same case on
+// each and see how far the measurement's own uncertainty moves the result. Entry [part][r] of replicate r;
+// a part the fit held has no entries.
+struct Replicates {
+  size_t count = 0;
+  std::vector<std::vector<std::array<double, 5>>> bands;        // [band][r]: C1, C3, C4, C5, C7
+  std::vector<std::vector<std::array<double, 2>>> temperature;  // [factor][r]: A1, A2
+  std::vector<std::vector<std::array<double, 4>>> pairs;        // [pair][r]: C1, C2*, C3, C4 (own laws)
+};
+
 struct CoefficientTable {
   std::vector<Band> bands;  // sorted by E*, contiguous or not, never overlapping
   std::vector<TemperatureFactor> temperature;
+  std::vector<PairLaw> pairs;  // the pairs the table was fitted on, some with their own law
+  std::optional<Replicates> replicates;
   double e_min = kDefaultEMin, e_max = kDefaultEMax;
   nlohmann::json metadata = nlohmann::json::object();  // units, provenance, fit summary
 
@@ -76,6 +103,14 @@ struct CoefficientTable {
   // table; if both have one, the one with the lower T_melt (it softens first: the polymer of a
   // polymer/glass pair); if neither, "" (no temperature correction).
   std::string temperature_material_for(const std::string& material_a, const std::string& material_b) const;
+  // The table's entry for a pair (either order), or nullptr.
+  const PairLaw* pair(const std::string& material_a, const std::string& material_b) const;
+  // Replicates whose every part was fitted (a failed resample is left out), and the table with replicate
+  // i's coefficients (0 <= i < replicate_count(); without replicates, none). Throws cor::Error out of range.
+  size_t replicate_count() const;
+  CoefficientTable replicate(size_t i) const;
+  // Bands that leave a gap between them: "(21.07, 25] GPa between bands 2 and 3", one text per gap.
+  std::vector<std::string> band_gaps() const;
 };
 
 }  // namespace cor::fitting
