@@ -86,6 +86,12 @@ std::string fit_summary(const FitResult& r, const Dataset& data) {
   out << "Overall: law RMSE " << fixed(r.overall.rmse, 4) << " R2 " << fixed(r.overall.r2) << " (n " << r.overall.n
       << ");  Thornton RMSE " << fixed(r.overall_thornton.rmse, 4) << " R2 " << fixed(r.overall_thornton.r2) << " (n "
       << r.overall_thornton.n << ")\n";
+  for (const auto& p : r.table.pairs)
+    if (p.own)
+      out << "Own law of " << p.particle << "/" << p.plate << " (used for this pair instead of band "
+          << p.fit.value("band", 0) << "'s): C1=" << format_sig(p.C1, 4) << " C2*=" << format_sig(p.C2_star, 4) << " C3="
+          << format_sig(p.C3, 4) << " C4=" << format_sig(p.C4, 4) << " over "
+          << (p.fitted_v_mps ? fixed(p.fitted_v_mps->lo, 2) + "-" + fixed(p.fitted_v_mps->hi, 2) : std::string("?")) << " m/s\n";
   if (!r.prior_changes.empty()) {
     out << "Prior pairs whose law this fit changed (max |e change| over the pair's speeds, room temperature):\n";
     for (const auto& c : r.prior_changes)

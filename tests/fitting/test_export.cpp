@@ -23,6 +23,7 @@ FitResult small_fit() {
       "export.csv", db);
   FitOptions o;
   o.bootstrap = 10;
+  o.refit_bands = true;  // band 2 refitted on these two pairs (glass/glass and glass/s7_steel are not in them)
   return fit_dataset(data, CoefficientTable::thesis_default(), db, o);
 }
 
@@ -55,6 +56,12 @@ TEST(Export, JsonCsvAndHdf5RoundTrip) {
   EXPECT_EQ(json.bands[1].fit["fitted"], true);
   EXPECT_TRUE(json.bands[1].fitted_v_mps.has_value());
   EXPECT_EQ(json.metadata["rows_used"], fit.points.size());
+  // The pairs and the bootstrap replicates read back too (JSON numbers are shortest round-trip texts).
+  ASSERT_EQ(json.pairs.size(), fit.table.pairs.size());
+  ASSERT_TRUE(json.replicates.has_value());
+  EXPECT_EQ(json.replicate_count(), fit.table.replicate_count());
+  ASSERT_GT(json.replicate_count(), 0u);
+  expect_same_numbers(fit.table.replicate(0), json.replicate(0));
   // CSV: format_double writes the shortest text that reads back to the same double.
   expect_same_numbers(fit.table, table_from_csv(cor::read_text_file(dir / "table_6_2.csv"), cor::read_text_file(dir / "table_6_3.csv")));
   const CoefficientTable h5 = read_table_hdf5(dir / "fit.h5");

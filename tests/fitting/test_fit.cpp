@@ -32,6 +32,7 @@ struct Recovery : ::testing::Test {
   FitOptions options = [] {
     FitOptions o;
     o.bootstrap = 200;
+    o.refit_bands = true;  // the band law is what these tests recover (not the thesis pairs' protection)
     return o;
   }();
   FitResult fit = fit_dataset(data, CoefficientTable::thesis_default(), db, options);
@@ -109,6 +110,7 @@ TEST(FitRules, OneEStarInABandHoldsC5AndNarrowSpeedsHoldTheShape) {
                                      "narrow.csv", db);
   FitOptions o;
   o.bootstrap = 20;
+  o.refit_bands = true;
   const FitResult fit = fit_dataset(data, CoefficientTable::thesis_default(), db, o);
   ASSERT_EQ(fit.bands[1].status, "fitted");
   const auto& c = fit.bands[1].coefficients;
