@@ -48,7 +48,10 @@ void check_table_coverage(const RestitutionSpec& spec, const std::vector<Contact
     const fitting::PairLaw* own = table.pair(n.material_a, n.material_b);
     if (!spec.nearest_band && table.band_containing(E_star) < 0 && !(own && own->own)) {
       std::string bands;
-      for (const auto& b : table.bands) bands += (bands.empty() ? "" : ", ") + ("(" + format_sig(b.E_star_lo_GPa) + ", " + format_sig(b.E_star_hi_GPa) + "]");
+      for (const auto& b : table.bands) {  // built by append: GCC 12 flags `"(" + std::string` with a false -Wrestrict
+        bands += bands.empty() ? "(" : ", (";
+        bands += format_sig(b.E_star_lo_GPa) + ", " + format_sig(b.E_star_hi_GPa) + "]";
+      }
       band_problems.push_back("pair " + pair + ": E* = " + format_sig(E_star) + " GPa is in no band (" + bands + " GPa)");
     }
     if (n.temperature_K > 0 && table.temperature_material_for(n.material_a, n.material_b).empty())
