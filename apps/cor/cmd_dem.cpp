@@ -14,10 +14,8 @@
 #include "cor/common/files.hpp"
 #include "cor/common/strings.hpp"
 #include "cor/dem/case.hpp"
-#include "cor/dem/ensemble.hpp"
 #include "cor/dem/freefall.hpp"
 #include "cor/dem/restitution_check.hpp"
-#include "cor/fitting/table.hpp"
 #include "cor/dem/run.hpp"
 
 namespace {
@@ -99,19 +97,8 @@ void run_freefall(const FreefallOptions& o) {
     for (double h : heights) results.push_back(simulate_drop(s, h, law));
   if (o.uncertainty) {
     // The dynamic law's drops again on each replicate (the first results are the table's, one per height).
-    RestitutionSpec spec = table_spec(o);
-    const std::filesystem::path table_path = o.table.empty() ? std::filesystem::path("the thesis table") : std::filesystem::path(o.table);
-    const size_t available = o.table.empty() ? 0 : fitting::CoefficientTable::load_json(o.table).replicate_count();
-    std::vector<std::vector<DropResult>> runs;
-    for (size_t r : ensemble_replicates(o.replicates, available, table_path)) {
-      spec.replicate = r;
-      const auto law = make_restitution(spec, {s.particle_material, s.plate_material});
-      std::vector<DropResult> drops;
-      for (double h : heights) drops.push_back(simulate_drop(s, h, law));
-      runs.push_back(std::move(drops));
-    }
     std::vector<DropResult> dynamic(results.begin(), results.begin() + static_cast<long>(heights.size()));
-    add_uncertainty(dynamic, runs);
+    add_table_uncertainty(s, heights, table_spec(o), o.replicates, dynamic);
     std::copy(dynamic.begin(), dynamic.end(), results.begin());
   }
   std::vector<MeasuredBounce> measured;

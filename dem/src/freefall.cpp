@@ -11,6 +11,7 @@
 #include "cor/dem/ensemble.hpp"
 #include "cor/dem/run.hpp"
 #include "cor/dem/simulation.hpp"
+#include "cor/fitting/table.hpp"
 
 namespace cor::dem {
 
@@ -158,6 +159,21 @@ void plot_freefall(const std::filesystem::path& path, const std::vector<DropResu
     }
   }
   plot.save_png(path);
+}
+
+void add_table_uncertainty(const FreefallSetup& s, const std::vector<double>& heights, RestitutionSpec spec, size_t replicates,
+                           std::vector<DropResult>& results) {
+  const std::filesystem::path table_path = spec.table ? *spec.table : std::filesystem::path("the thesis table");
+  const size_t available = spec.table ? fitting::CoefficientTable::load_json(*spec.table).replicate_count() : 0;
+  std::vector<std::vector<DropResult>> runs;
+  for (size_t r : ensemble_replicates(replicates, available, table_path)) {
+    spec.replicate = r;
+    const auto law = make_restitution(spec, {s.particle_material, s.plate_material});
+    std::vector<DropResult> drops;
+    for (double h : heights) drops.push_back(simulate_drop(s, h, law));
+    runs.push_back(std::move(drops));
+  }
+  add_uncertainty(results, runs);
 }
 
 void add_uncertainty(std::vector<DropResult>& results, const std::vector<std::vector<DropResult>>& replicate_runs) {

@@ -45,4 +45,15 @@ inline cor::fitting::CoefficientTable unclamped_thesis() {
   return t;
 }
 
+// The thesis table (unclamped) with band 2's shape and C2* changed so that its law at E* is
+// e0 = (1 - C2*) / (1 + (v/C3)^C4) + C2*: a law unlike the thesis's band 2 for a pair "new" to it.
+inline cor::fitting::CoefficientTable band2_truth(double E_star_GPa, double C2_star, double C3, double C4) {
+  cor::fitting::CoefficientTable t = unclamped_thesis();
+  cor::fitting::Band& b = t.bands[1];
+  b.C[2] = C3, b.C[3] = C4;
+  const double D = std::pow(b.c(8), b.c(9)) + b.c(10);  // C7 gives C2*(E*) with C5, C6, C8..C10 as they are
+  b.C[6] = C2_star * D - b.c(5) * std::log(b.c(6) * E_star_GPa);
+  return t;
+}
+
 }  // namespace fit_test

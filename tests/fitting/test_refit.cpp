@@ -14,15 +14,7 @@ namespace {
 // The new pair's true law: a band-2 logistic unlike the thesis's band 2 (C2* 0.55 at its E*, C3 1.5, C4 2),
 // so that a band refit on this pair alone would visibly move the thesis pairs of band 2.
 constexpr double kNewEStar = 32.07;  // an Al 7075 bead on granite by Eq. 61
-CoefficientTable new_pair_truth() {
-  CoefficientTable t = fit_test::unclamped_thesis();
-  Band& b = t.bands[1];
-  b.C[2] = 1.5, b.C[3] = 2.0;
-  // C7 such that C2*(kNewEStar) = 0.55 with the other Eq. 65 coefficients as they are.
-  const double D = std::pow(b.c(8), b.c(9)) + b.c(10);
-  b.C[6] = 0.55 * D - b.c(5) * std::log(b.c(6) * kNewEStar);
-  return t;
-}
+CoefficientTable new_pair_truth() { return fit_test::band2_truth(kNewEStar, 0.55, 1.5, 2.0); }
 
 // The largest |e| change of a prior pair between two tables over its speeds (room temperature).
 double max_change(const CoefficientTable& before, const CoefficientTable& after, const PairLaw& p) {
@@ -111,5 +103,7 @@ TEST_F(NewPair, TheTableRoundTripsItsPairLawsAndANewRefitOfThatTableKeepsThemToo
   const FitResult again = fit_dataset(gs, back, db, o);
   EXPECT_EQ(again.table.pair("al7075", "granite")->C2_star, own->C2_star);
   for (const auto& p : prior.pairs)
-    if (!p.is("glass", "steel")) EXPECT_LE(max_change(back, again.table, p), 0.002) << p.particle << "/" << p.plate;
+    if (!p.is("glass", "steel")) {
+      EXPECT_LE(max_change(back, again.table, p), 0.002) << p.particle << "/" << p.plate;
+    }
 }

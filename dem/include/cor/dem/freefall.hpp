@@ -46,6 +46,12 @@ struct DropResult {
   size_t replicates = 0;
 };
 
+// The same drops (one per height, `results` in the order of `heights`) on `replicates` bootstrap replicates
+// of the spec's table, evenly spread over them, and their percentiles filled into `results`. Throws
+// cor::Error when the table has fewer complete replicates.
+void add_table_uncertainty(const FreefallSetup& setup, const std::vector<double>& heights, RestitutionSpec spec,
+                           size_t replicates, std::vector<DropResult>& results);
+
 // Fills each result's percentiles from the same drops run on the replicates (replicate_runs[r][i] is
 // result i's drop on replicate r).
 void add_uncertainty(std::vector<DropResult>& results, const std::vector<std::vector<DropResult>>& replicate_runs);
