@@ -66,7 +66,7 @@ void run_fit(FitArgs& a) {
   using namespace cor::fitting;
   if (!a.make_synthetic.empty()) {
     if (!(a.synthetic.noise > 0)) throw cor::UsageError("--noise must be > 0");
-    cor::write_file_atomic(a.make_synthetic, make_synthetic_dataset(prior_table(a), a.synthetic));
+    write_synthetic_dataset(a.make_synthetic, prior_table(a), a.synthetic);
     std::printf("wrote synthetic dataset %s\n", a.make_synthetic.c_str());
     return;
   }

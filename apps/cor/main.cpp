@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <exception>
 
+#include "cli_numbers.hpp"
 #include "commands.inc"
 #include "cor/common/error.hpp"
 
@@ -20,6 +21,7 @@ int main(int argc, char** argv) {
   app.set_version_flag("--version", std::string("cor ") + COR_VERSION);
   app.require_subcommand(1);
   register_all_commands(app);
+  cor_cli::use_readable_number_checks(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,5 +1,7 @@
 #include "cor/common/csv.hpp"
 
+#include <cstdio>
+
 #include "cor/common/error.hpp"
 #include "cor/common/files.hpp"
 #include "cor/common/strings.hpp"
@@ -112,10 +114,43 @@ std::string csv_escape(const std::string& field) {
   return out + "\"";
 }
 
-CsvWriter::CsvWriter(std::vector<std::string> header, std::vector<std::string> comments)
-    : columns_(header.size()) {
-  for (const auto& c : comments) text_ += "# " + c + "\n";
-  add_row(header);
+CsvWriter::CsvWriter(std::vector<std::string> header, std::vector<std::string> notes)
+    : columns_(header.size()), header_(std::move(header)), notes_(std::move(notes)) {
+  add_row(header_);
+}
+
+namespace {
+std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (char c : s) {
+    const auto u = static_cast<unsigned char>(c);
+    if (c == '"' || c == '\\') out += '\\', out += c;
+    else if (c == '\n') out += "\\n";
+    else if (u < 0x20) {
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "\\u%04x", u);
+      out += buf;
+    } else out += c;
+  }
+  return out + "\"";
+}
+
+std::string json_list(const std::vector<std::string>& items, const char* indent) {
+  std::string out = "[";
+  for (size_t i = 0; i < items.size(); ++i) out += (i ? ",\n" : "\n") + std::string(indent) + json_string(items[i]);
+  return out + (items.empty() ? "]" : "\n  ]");
+}
+}  // namespace
+
+std::string CsvWriter::sidecar_json(const std::string& file_name) const {
+  return "{\n  \"format\": \"cor.csv_notes\",\n  \"file\": " + json_string(file_name) + ",\n  \"columns\": " +
+         json_list(header_, "    ") + ",\n  \"notes\": " + json_list(notes_, "    ") + "\n}\n";
+}
+
+std::filesystem::path CsvWriter::sidecar_path(const std::filesystem::path& csv_path) {
+  std::filesystem::path p = csv_path;
+  p += ".json";
+  return p;
 }
 
 CsvWriter& CsvWriter::add_row(const std::vector<std::string>& fields) {
@@ -132,6 +167,9 @@ CsvWriter& CsvWriter::add_row(const std::vector<std::string>& fields) {
 
 std::string CsvWriter::str() const { return text_; }
 
-void CsvWriter::save(const std::filesystem::path& path) const { write_file_atomic(path, text_); }
+void CsvWriter::save(const std::filesystem::path& path) const {
+  write_file_atomic(path, text_);
+  if (!notes_.empty()) write_file_atomic(sidecar_path(path), sidecar_json(path.filename().string()));
+}
 
 }  // namespace cor

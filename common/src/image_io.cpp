@@ -43,9 +43,22 @@ const Plugin& plugin() {
 }
 }  // namespace
 
-cv::Mat read(const fs::path& file, int flags) { return plugin().read(file.string(), flags); }
+// A missing file is named as such, not reported later as an image that "cannot be decoded".
+void require_file(const fs::path& file) {
+  std::error_code ec;
+  if (!fs::exists(file, ec)) throw Error(file.string() + ": no such file");
+  if (fs::is_directory(file, ec)) throw Error(file.string() + ": is a directory, not an image file");
+}
 
-size_t count_pages(const fs::path& file, int flags) { return plugin().count_pages(file.string(), flags); }
+cv::Mat read(const fs::path& file, int flags) {
+  require_file(file);
+  return plugin().read(file.string(), flags);
+}
+
+size_t count_pages(const fs::path& file, int flags) {
+  require_file(file);
+  return plugin().count_pages(file.string(), flags);
+}
 
 bool read_pages(const fs::path& file, std::vector<cv::Mat>& pages, int start, int count, int flags) {
   return plugin().read_pages(file.string(), pages, start, count, flags);

@@ -15,7 +15,7 @@ const std::vector<std::string> kBandColumns = {"band", "E_star_lo_GPa", "E_star_
 
 std::string num(double x) { return std::isfinite(x) ? format_double(x) : ""; }
 
-std::string coefficients_csv(const FitResult& r) {
+CsvWriter coefficients_csv(const FitResult& r) {
   CsvWriter csv({"part", "name", "value", "standard_error", "ci95_lo", "ci95_hi", "fixed", "note"},
                 {"Every coefficient of the fitted table; standard_error from the Ceres covariance scaled by chi2/dof, "
                  "ci95 the bootstrap percentile interval (" + std::to_string(r.bootstrap_resamples) + " resamples)."});
@@ -25,10 +25,10 @@ std::string coefficients_csv(const FitResult& r) {
   };
   for (const auto& b : r.bands) add("band " + std::to_string(b.index) + " (" + b.status + ")", b.coefficients);
   for (const auto& t : r.temperature) add("temperature " + t.material + " (" + t.status + ")", t.coefficients);
-  return csv.str();
+  return csv;
 }
 
-std::string pairs_csv(const FitResult& r) {
+CsvWriter pairs_csv(const FitResult& r) {
   CsvWriter csv({"particle", "plate", "E_star_GPa", "temperature_K", "band", "n", "v_lo_mps", "v_hi_mps", "pair_fit",
                  "C1", "C2_star", "C2_star_se", "C3", "C3_se", "C4", "C4_se", "pair_rmse", "law_rmse", "law_r2", "law_bias",
                  "cv_rmse", "thornton_v_yield_mps", "thornton_rmse"},
@@ -43,10 +43,10 @@ std::string pairs_csv(const FitResult& r) {
                  p.fitted ? num(p.own_fit.rmse) : "", num(p.band_law.rmse), num(p.band_law.r2), num(p.band_law.bias),
                  num(p.cv_rmse), num(p.thornton_v_yield_mps), num(p.thornton.rmse)});
   }
-  return csv.str();
+  return csv;
 }
 
-std::string residuals_csv(const FitResult& r) {
+CsvWriter residuals_csv(const FitResult& r) {
   CsvWriter csv({"where", "experiment", "particle", "plate", "E_star_GPa", "temperature_K", "band", "v_impact_mps", "cor",
                  "cor_std", "e_law", "residual", "e_thornton"},
                 {"Per dataset row: the fitted law (unclamped, as fitted; room rows by e0) and Thornton (empty when a "
@@ -57,12 +57,10 @@ std::string residuals_csv(const FitResult& r) {
                  std::to_string(p.band + 1), num(o.v_impact_mps), num(o.cor), num(o.cor_std), num(p.e_model),
                  num(o.cor - p.e_model), num(p.e_thornton)});
   }
-  return csv.str();
+  return csv;
 }
 
-}  // namespace
-
-std::string table_6_2_csv(const CoefficientTable& t) {
+CsvWriter table_6_2_writer(const CoefficientTable& t) {
   CsvWriter csv(kBandColumns, {"Logistic correlation coefficients per E* band (columns of thesis Table 6.2; E* in GPa, "
                                "lower edge exclusive, upper inclusive; v in m/s). C2* is derived by Eq. 65."});
   for (size_t k = 0; k < t.bands.size(); ++k) {
@@ -71,15 +69,20 @@ std::string table_6_2_csv(const CoefficientTable& t) {
     for (int c : {1, 3, 4, 5, 6, 7, 8, 9, 10}) row.push_back(num(b.c(c)));
     csv.add_row(row);
   }
-  return csv.str();
+  return csv;
 }
 
-std::string table_6_3_csv(const CoefficientTable& t) {
+CsvWriter table_6_3_writer(const CoefficientTable& t) {
   CsvWriter csv({"material", "T_melt_K", "A1", "A2"},
                 {"Temperature correction e(T) = (-A1 ln(T/T_melt) + A2) e0 (columns of thesis Table 6.3; K)."});
   for (const auto& f : t.temperature) csv.add_row({f.material, num(f.T_melt_K), num(f.A1), num(f.A2)});
-  return csv.str();
+  return csv;
 }
+
+}  // namespace
+
+std::string table_6_2_csv(const CoefficientTable& t) { return table_6_2_writer(t).str(); }
+std::string table_6_3_csv(const CoefficientTable& t) { return table_6_3_writer(t).str(); }
 
 CoefficientTable table_from_csv(const std::string& bands_csv, const std::string& temperature_csv) {
   const CsvTable bands = parse_csv(bands_csv, "table_6_2.csv");
@@ -103,11 +106,11 @@ CoefficientTable table_from_csv(const std::string& bands_csv, const std::string&
 void write_fit_outputs(const FitResult& r, const std::filesystem::path& dir, bool plots) {
   ensure_directory(dir);
   r.table.save_json(dir / "table.json");
-  write_file_atomic(dir / "table_6_2.csv", table_6_2_csv(r.table));
-  write_file_atomic(dir / "table_6_3.csv", table_6_3_csv(r.table));
-  write_file_atomic(dir / "coefficients.csv", coefficients_csv(r));
-  write_file_atomic(dir / "pairs.csv", pairs_csv(r));
-  write_file_atomic(dir / "residuals.csv", residuals_csv(r));
+  table_6_2_writer(r.table).save(dir / "table_6_2.csv");
+  table_6_3_writer(r.table).save(dir / "table_6_3.csv");
+  coefficients_csv(r).save(dir / "coefficients.csv");
+  pairs_csv(r).save(dir / "pairs.csv");
+  residuals_csv(r).save(dir / "residuals.csv");
   write_fit_hdf5(r, dir / "fit.h5");
   if (plots) write_fit_plots(r, dir);
 }

@@ -76,7 +76,7 @@ double noisy_cor(double truth, double sd, Noise& noise) {
 std::vector<std::string> header_comments(const SyntheticOptions& o) {
   return {
       "SYNTHETIC DATA - not measurements. Drawn from the thesis's law (Tables 6.2 and 6.3, unclamped) with noise.",
-      "Made by: cor fit --make-synthetic data_samples/fitting/synthetic_dataset.csv --seed " + std::to_string(o.seed) +
+      "Made by: cor fit --make-synthetic data_samples/fitting/synthetic_dataset.csv --synthetic-seed " + std::to_string(o.seed) +
           " --noise " + format_double(o.noise) + " (fitting/src/synthetic.cpp).",
       "True law: e = (-A1 ln(T/T_melt) + A2) * e0(v, E*) for the particle's material when Table 6.3 has it, else e0;",
       "  e0 and C2*(E*) by Eqs. 64-65 with Table 6.2's band for E* (nearest band outside them).",
@@ -107,7 +107,9 @@ std::vector<PairLaw> detail::thesis_table_pairs() {
   return pairs;
 }
 
-std::string make_synthetic_dataset(const CoefficientTable& truth_table, const SyntheticOptions& options) {
+namespace {
+
+CsvWriter synthetic_csv(const CoefficientTable& truth_table, const SyntheticOptions& options) {
   CoefficientTable unclamped = truth_table;
   unclamped.e_min = 0, unclamped.e_max = 1;
   for (auto& band : unclamped.bands) band.fitted_v_mps.reset();
@@ -136,7 +138,17 @@ std::string make_synthetic_dataset(const CoefficientTable& truth_table, const Sy
       }
     }
   }
-  return csv.str();
+  return csv;
+}
+
+}  // namespace
+
+std::string make_synthetic_dataset(const CoefficientTable& truth, const SyntheticOptions& options) {
+  return synthetic_csv(truth, options).str();
+}
+
+void write_synthetic_dataset(const std::filesystem::path& path, const CoefficientTable& truth, const SyntheticOptions& options) {
+  synthetic_csv(truth, options).save(path);
 }
 
 }  // namespace cor::fitting

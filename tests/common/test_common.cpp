@@ -78,6 +78,36 @@ TEST(ImageIo, PluginRoundTripsSixteenBitPng) {
   fs::remove_all(dir);
 }
 
+// A missing file says so (`--background missing.png` said "cannot decode image" before), naming the file.
+TEST(ImageIo, AMissingFileIsNamedAsMissingNotUndecodable) {
+  const fs::path missing = cor::test::fresh_dir("image_io_missing") / "missing.png";
+  try {
+    (void)cor::image_io::read(missing, cv::IMREAD_ANYDEPTH);
+    FAIL() << "no error for a missing file";
+  } catch (const cor::Error& e) {
+    EXPECT_EQ(std::string(e.what()), missing.string() + ": no such file");
+  }
+  EXPECT_THROW((void)cor::image_io::count_pages(missing, cv::IMREAD_ANYDEPTH), cor::Error);
+}
+
+// What CsvWriter writes loads with a plain reader (pandas.read_csv without comment='#'): the first line is the
+// header; the notes go to the sidecar FILE.json.
+TEST(Csv, WrittenFilesHaveNoCommentLinesAndTheNotesGoToASidecar) {
+  const fs::path dir = cor::test::fresh_dir("csv_sidecar");
+  cor::CsvWriter w({"name", "value"}, {"made by a test", "second \"note\""});
+  w.add_row({"a", "1"});
+  EXPECT_EQ(w.str(), "name,value\na,1\n");
+  w.save(dir / "t.csv");
+  EXPECT_EQ(cor::read_text_file(dir / "t.csv"), "name,value\na,1\n");
+  const std::string side = cor::read_text_file(dir / "t.csv.json");
+  EXPECT_NE(side.find("\"file\": \"t.csv\""), std::string::npos) << side;
+  EXPECT_NE(side.find("\"second \\\"note\\\"\""), std::string::npos) << side;
+  // No notes, no sidecar.
+  cor::CsvWriter({"x"}).save(dir / "plain.csv");
+  EXPECT_FALSE(fs::exists(dir / "plain.csv.json"));
+  fs::remove_all(dir);
+}
+
 // Reference: OpenCV's PNG decoder (libpng) reads what our encoder writes back to the same pixels, for
 // grey, BGR and BGRA images of odd sizes with random content (the worst case for the Up filter).
 TEST(Png, OpenCvDecodesOurPngToTheSamePixels) {

@@ -1,6 +1,8 @@
 #pragma once
 // CSV as spreadsheets and pandas read it: a header row, comma separated, fields quoted when they hold
-// a comma or a quote. Lines starting with '#' before the header are comments (provenance of the data).
+// a comma or a quote. What is written has no comment lines (plain `pandas.read_csv` loads it); its notes
+// (provenance, column meanings) go to a sidecar FILE.json beside it. The reader still skips lines starting
+// with '#' before the header, so that files written by older versions load.
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -40,13 +42,20 @@ CsvTable read_csv(const std::filesystem::path& path);
 
 class CsvWriter {
  public:
-  explicit CsvWriter(std::vector<std::string> header, std::vector<std::string> comments = {});
+  // notes: what the file is and how it was made; they go to the sidecar, never into the CSV.
+  explicit CsvWriter(std::vector<std::string> header, std::vector<std::string> notes = {});
   CsvWriter& add_row(const std::vector<std::string>& fields);
-  std::string str() const;
-  void save(const std::filesystem::path& path) const;  // atomic
+  std::string str() const;  // the CSV: header row and data rows only
+  // The CSV (atomic) and, when there are notes, the sidecar PATH.json (atomic):
+  // {"format": "cor.csv_notes", "file": "<name>", "columns": [...], "notes": [...]}.
+  void save(const std::filesystem::path& path) const;
+  std::string sidecar_json(const std::string& file_name) const;
+  const std::vector<std::string>& notes() const { return notes_; }
+  static std::filesystem::path sidecar_path(const std::filesystem::path& csv_path);
 
  private:
   size_t columns_;
+  std::vector<std::string> header_, notes_;
   std::string text_;
 };
 

@@ -12,9 +12,11 @@
 
 namespace cor::image_io {
 
-// cv::imread: an empty image when the file cannot be decoded.
+// cv::imread: an empty image when the file cannot be decoded; throws cor::Error "FILE: no such file" when
+// it does not exist (and for a directory).
 cv::Mat read(const std::filesystem::path& file, int flags);
-// cv::imcount and cv::imreadmulti (the pages of a multi-page TIFF).
+void require_file(const std::filesystem::path& file);
+// cv::imcount and cv::imreadmulti (the pages of a multi-page TIFF); count_pages checks the file as read does.
 size_t count_pages(const std::filesystem::path& file, int flags);
 bool read_pages(const std::filesystem::path& file, std::vector<cv::Mat>& pages, int start, int count, int flags);
 // cv::imwrite: false when the encoder fails.

@@ -3,6 +3,7 @@
 // Table 3.12, drawn from a known law (by default the thesis's, Tables 6.2/6.3) with Gaussian noise.
 // Written by `cor fit --make-synthetic FILE`; the file's header says how it was made.
 #include <cstdint>
+#include <filesystem>
 #include <string>
 
 #include "cor/fitting/table.hpp"
@@ -18,5 +19,7 @@ struct SyntheticOptions {
 
 // CSV text in the dataset.csv form (with E_star_GPa recomputed by Eq. 61 from Table 6.1's E and nu).
 std::string make_synthetic_dataset(const CoefficientTable& truth, const SyntheticOptions& options);
+// The same written to `path` (atomic), with how it was made in the sidecar PATH.json.
+void write_synthetic_dataset(const std::filesystem::path& path, const CoefficientTable& truth, const SyntheticOptions& options);
 
 }  // namespace cor::fitting
