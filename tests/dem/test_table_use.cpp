@@ -150,3 +150,49 @@ TEST(TableUse, AnAbsurdStiffnessIsRefusedWithTheStepCountUnlessAllowed) {
   EXPECT_EQ(freefall.status, 1);
   EXPECT_NE(freefall.err.find("steps of dt = "), std::string::npos) << freefall.err;
 }
+
+// `cor dem freefall --dataset` plots the measured bounces of the given pair only, by the dataset's own
+// column names (particle, plate), not every pair's.
+TEST(TableUse, FreefallDatasetKeepsOnlyThePairsRows) {
+  const fs::path dir = cor::test::temp_path("dem_freefall_dataset");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  cor::write_file_atomic(dir / "dataset.csv",
+                         "experiment,particle,plate,v_impact_mps,cor,cor_std\n"
+                         "a,glass,steel,1.0,0.9,0.01\nb,glass,steel,2.0,0.85,0.01\nc,polypropylene,steel,1.0,0.8,0.01\n"
+                         "d,glass,glass,1.5,0.9,0.01\ne,steel,glass,1.2,0.9,0.01\n");
+  const CommandRun r = cor_run("dem freefall --diameter-mm 4 --density 2500 --kn 1e4 --heights 0.05 --pair glass:steel --dataset " +
+                               (dir / "dataset.csv").string() + " --out " + (dir / "out").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("measured bounces from " + (dir / "dataset.csv").string() + ": 2"), std::string::npos) << r.out;
+}
+
+// `cor dem freefall --uncertainty`: the drops on the table's replicates give the 95 % band of the effective
+// COR in freefall.csv (a table fitted by `cor fit` with its bootstrap replicates, a glass/steel own law).
+TEST(TableUse, FreefallUncertaintyWritesThePercentileColumns) {
+  const fs::path dir = cor::test::temp_path("dem_freefall_uncertainty");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string csv = "experiment,particle,plate,v_impact_mps,cor,cor_std\n";
+  for (int i = 0; i < 24; ++i) {  // e = 0.4 / (1 + (v/2)^2) + 0.55 with a +-0.01 zigzag (a deterministic stand-in for noise)
+    const double v = 0.8 + 3.2 * (i % 8) / 7.0, e = 0.4 / (1 + v * v / 4) + 0.55 + (i % 3 - 1) * 0.01;
+    csv += "x";  // appended piecewise: GCC 12 flags `"x" + std::string` with a false -Wrestrict
+    csv += std::to_string(i) + ",glass,steel," + std::to_string(v) + "," + std::to_string(e) + ",0.01\n";
+  }
+  cor::write_file_atomic(dir / "gs.csv", csv);
+  ASSERT_EQ(cor_run("fit " + (dir / "gs.csv").string() + " --out " + (dir / "fit").string() + " --bootstrap 30 --no-plots").status, 0);
+  const CommandRun r = cor_run("dem freefall --diameter-mm 4 --density 2500 --kn 1e4 --heights 0.05,0.3 --pair glass:steel --table " +
+                               (dir / "fit" / "table.json").string() + " --uncertainty --replicates 10 --out " + (dir / "out").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const cor::CsvTable t = cor::read_csv(dir / "out" / "freefall.csv");
+  ASSERT_EQ(t.size(), 2u);
+  for (size_t row = 0; row < t.size(); ++row) {
+    const double lo = t.number(row, t.column("cor_effective_p025")), hi = t.number(row, t.column("cor_effective_p975"));
+    const double e = t.number(row, t.column("cor_effective"));
+    EXPECT_LT(lo, hi);
+    EXPECT_LT(hi - lo, 0.05);  // 24 points of sd ~0.01: the band is a few hundredths wide at most
+    EXPECT_NEAR(e, 0.5 * (lo + hi), hi - lo);
+    EXPECT_EQ(t.field(row, t.column("replicates")), "10");
+  }
+  EXPECT_NE(r.out.find("95 % band over 10 replicates"), std::string::npos) << r.out;
+}
