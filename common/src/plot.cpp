@@ -151,8 +151,9 @@ void Plot::save_png(const std::filesystem::path& path, int width, int height) co
       if (s.is_line) {
         if (i + 1 < n && std::isfinite(s.x[i + 1]) && std::isfinite(s.y[i + 1])) {
           auto q = clip(to_px(s.x[i + 1], s.y[i + 1]));
-          if (s.dashed && i % 2) continue;
-          cv::line(plot_area, p, q, bgr(s.colour), s.size, cv::LINE_AA);
+          // Each segment dashed on its own: skipping every other segment lost whole parts of sparse curves.
+          if (s.dashed) dashed_line(plot_area, p, q, bgr(s.colour), s.size);
+          else cv::line(plot_area, p, q, bgr(s.colour), s.size, cv::LINE_AA);
         }
       } else {
         if (i < s.y_error.size() && std::isfinite(s.y_error[i]) && s.y_error[i] > 0) {

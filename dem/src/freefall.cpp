@@ -127,6 +127,29 @@ void write_freefall_csv(const std::filesystem::path& path, const std::vector<Dro
   csv.save(path);
 }
 
+namespace {
+
+// With an uncertainty ensemble, a second plot beside PATH (STEM_cor.png): the effective COR against the
+// impact speed with the replicates' 2.5-97.5 % band, where it is visible (in rebound height it is not).
+void plot_cor_band(const std::filesystem::path& path, const std::vector<DropResult>& results, const std::string& title) {
+  std::vector<double> v, e, lo, hi;
+  size_t n = 0;
+  for (const DropResult& r : results)
+    if (std::isfinite(r.cor_effective_p025))
+      v.push_back(r.v_impact_mps), e.push_back(r.cor_effective), lo.push_back(r.cor_effective_p025),
+          hi.push_back(r.cor_effective_p975), n = r.replicates;
+  if (v.empty()) return;
+  Plot plot(title + ": effective COR", "impact velocity (m/s)", "effective COR v_rebound / v_impact");
+  plot.line(v, e, palette(0), "DEM, best fit", 3).points(v, e, palette(0), "", {}, 3);
+  plot.line(v, lo, palette(1), "2.5 % and 97.5 % over " + std::to_string(n) + " replicates", 2, true);
+  plot.line(v, hi, palette(1), "", 2, true);
+  std::filesystem::path cor_path = path;
+  cor_path.replace_filename(path.stem().string() + "_cor.png");
+  plot.save_png(cor_path);
+}
+
+}  // namespace
+
 void plot_freefall(const std::filesystem::path& path, const std::vector<DropResult>& results,
                    const std::vector<MeasuredBounce>& measured, const std::string& title) {
   Plot plot(title, "impact velocity (m/s)", "rebound height (m)");
@@ -159,6 +182,7 @@ void plot_freefall(const std::filesystem::path& path, const std::vector<DropResu
     }
   }
   plot.save_png(path);
+  plot_cor_band(path, results, title);
 }
 
 void add_table_uncertainty(const FreefallSetup& s, const std::vector<double>& heights, RestitutionSpec spec, size_t replicates,

@@ -196,3 +196,37 @@ TEST(TableUse, FreefallUncertaintyWritesThePercentileColumns) {
   }
   EXPECT_NE(r.out.find("95 % band over 10 replicates"), std::string::npos) << r.out;
 }
+
+// `cor dem run CASE --ensemble N`: the case on the best fit and on N replicates of its table, each summary
+// number's 2.5/50/97.5 % in OUT/summary.json; a case whose table has no replicates is refused with the reason.
+TEST(TableUse, DemRunEnsembleReportsPercentilesOverTheReplicates) {
+  const fs::path dir = cor::test::temp_path("dem_run_ensemble");
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::string csv = "experiment,particle,plate,v_impact_mps,cor,cor_std\n";
+  for (int i = 0; i < 24; ++i) {
+    const double v = 0.2 + 1.2 * (i % 8) / 7.0, e = 0.4 / (1 + v * v) + 0.55 + (i % 3 - 1) * 0.02;
+    csv += "x";  // appended piecewise: GCC 12 flags `"x" + std::string` with a false -Wrestrict
+    csv += std::to_string(i) + ",glass,steel," + std::to_string(v) + "," + std::to_string(e) + ",0.02\n";
+  }
+  cor::write_file_atomic(dir / "gs.csv", csv);
+  ASSERT_EQ(cor_run("fit " + (dir / "gs.csv").string() + " --out " + (dir / "fit").string() + " --bootstrap 20 --no-plots").status, 0);
+  const fs::path c = small_case(dir, {{"kind", "table"}, {"table", (dir / "fit" / "table.json").string()}});
+  const CommandRun r = cor_run("dem run " + c.string() + " --ensemble 3 --out " + (dir / "ens").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto s = nlohmann::json::parse(cor::read_text_file(dir / "ens" / "summary.json"));
+  EXPECT_EQ(s["replicates"], 3);
+  for (const char* key : {"final_mean_z_m", "final_kinetic_translational_J", "restitution_usage.contacts"}) {
+    const std::string k = key;
+    ASSERT_TRUE(s.contains(k + "_p025") && s.contains(k + "_p975")) << k;
+    EXPECT_LE(s[k + "_p025"].get<double>(), s[k + "_p50"].get<double>()) << k;
+    EXPECT_LE(s[k + "_p50"].get<double>(), s[k + "_p975"].get<double>()) << k;
+  }
+  EXPECT_EQ(cor::read_csv(dir / "ens" / "ensemble.csv").size(), 4u);  // best + 3 replicates
+  EXPECT_TRUE(fs::exists(dir / "ens" / "best" / "summary.json"));
+  // The thesis table has no replicates.
+  const fs::path thesis = small_case(dir / "thesis", {{"kind", "table"}});
+  const CommandRun refused = cor_run("dem run " + thesis.string() + " --ensemble 3 --out " + (dir / "t").string());
+  EXPECT_EQ(refused.status, 1);
+  EXPECT_NE(refused.err.find("no replicates"), std::string::npos) << refused.err;
+}
