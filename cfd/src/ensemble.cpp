@@ -18,8 +18,9 @@ using json = nlohmann::json;
 
 // The case's restitution table (what the run would load), refusing cases that have no replicates to run.
 std::filesystem::path case_table(const CaseFileRun& run) {
-  const dem::RestitutionSpec spec = is_cfd_case_file(run.case_file) ? load_cfd_case(run.case_file, run.restitution).dem.restitution
-                                                                    : dem::load_case(run.case_file).restitution;
+  const dem::RestitutionSpec spec = is_cfd_case_file(run.case_file)
+                                        ? load_cfd_case(run.case_file, run.restitution, run.overrides).dem.restitution
+                                        : dem::load_case(run.case_file, run.overrides).restitution;
   if (spec.kind != "table") throw Error("--ensemble needs a case whose restitution is a coefficient table (kind table), not '" + spec.kind + "'");
   if (!spec.table) throw Error("--ensemble: the case uses the thesis table, which has no replicates (give restitution.table a fitted table.json)");
   return *spec.table;
