@@ -173,22 +173,6 @@ void run_track(TrackArgs& args) {
 }
 }  // namespace
 
-// CLI11's PositiveNumber quotes its range with the largest double, 310 digits: this says what is meant.
-const CLI::Validator positive_number(
-    [](std::string& text) -> std::string {
-      size_t used = 0;
-      double value = 0;
-      try {
-        value = std::stod(text, &used);
-      } catch (const std::exception&) {
-        used = 0;
-      }
-      if (used != text.size() || used == 0) return "'" + text + "' is not a number";
-      if (!(value > 0) || !std::isfinite(value)) return "must be > 0 (got " + text + ")";
-      return "";
-    },
-    "> 0");
-
 void register_track(CLI::App& app) {
   auto args = std::make_shared<TrackArgs>();
   auto& o = args->options;
@@ -197,10 +181,10 @@ void register_track(CLI::App& app) {
                   "a Photron .cih/.cihx (+ .mraw), a video file, or a multi-page TIFF")
       ->required();
   cmd->add_option("--out", args->out, "Output folder")->required();
-  cmd->add_option("--fps", args->fps, "Frame rate (frames per second)")->check(positive_number);
-  cmd->add_option("--mm-per-px", args->mm_per_px, "Scale, if known")->check(positive_number);
+  cmd->add_option("--fps", args->fps, "Frame rate (frames per second)")->check(CLI::PositiveNumber);
+  cmd->add_option("--mm-per-px", args->mm_per_px, "Scale, if known")->check(CLI::PositiveNumber);
   cmd->add_option("--diameter-mm", args->diameter_mm, "Particle diameter: gives a scale from the blob")
-      ->check(positive_number);
+      ->check(CLI::PositiveNumber);
   cmd->add_option("--scale-from", args->scale_from, "Scale used for speeds: auto (given, else diameter, else gravity), "
                   "given, diameter, gravity")->capture_default_str();
   cmd->add_option("--accel", args->accel, "Ballistic fits' acceleration: free, or g (fixed, needs a scale)")
