@@ -78,9 +78,9 @@ struct SynthScene {
   double distortion_k1 = 0.0;
   // Slow gain drift (auto-exposure): the light is multiplied by 1 + gain_drift * sin(2 pi k / frames).
   double gain_drift = 0.0;
-  // Distractors: "blob" (a dark ellipse of about the particle's size drifting slowly in the upper left),
-  // "hand" (a large blob with an arm entering from the right in the last 25% of the frames), "both", or
-  // "" for none.
+  // Distractors: "blob" (an ellipse of about the particle's size, dark when back-lit and bright when
+  // front-lit, drifting slowly down beside the particle's path), "hand" (a large blob with an arm entering
+  // from the right in the last 25% of the frames), "both", or "" for none.
   std::string distractor;
   // Colour (3-channel frames): the particle's, the background's and the plate's colours (R, G, B in 8-bit
   // grey levels). Off: grey frames with the lighting's levels.
