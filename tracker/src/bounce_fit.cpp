@@ -37,30 +37,40 @@ double correlation_factor(const std::vector<std::vector<double>>& sides) {
 
 int linear_count(BounceAccel accel) { return accel == BounceAccel::separate ? 5 : accel == BounceAccel::shared ? 4 : 3; }
 
-// Least squares of the linear parameters for a given contact time.
+// Least squares of the linear parameters for a given contact time, by the normal equations (at most
+// 5 unknowns; the golden-section search calls this some 80 times on flights of thousands of frames),
+// with the residuals computed directly.
 Linear solve_at(double t_c, const std::vector<FitPoint>& before, const std::vector<FitPoint>& after,
-                BounceAccel accel, double fixed_accel) {
+                BounceAccel accel, double fixed_accel, bool keep_residuals = false) {
   const int k = linear_count(accel);
-  const size_t n = before.size() + after.size();
-  Eigen::MatrixXd X = Eigen::MatrixXd::Zero(static_cast<long>(n), k);
-  Eigen::VectorXd y(static_cast<long>(n));
-  long r = 0;
+  auto row_of = [&](const FitPoint& p, int side, Eigen::Matrix<double, 5, 1>& x, double& y) {
+    const double tau = p.t - t_c;
+    x.setZero();
+    x[0] = 1;
+    x[side == 0 ? 1 : 2] = side == 0 ? tau : -tau;
+    if (accel == BounceAccel::separate) x[3 + side] = 0.5 * tau * tau;
+    if (accel == BounceAccel::shared) x[3] = 0.5 * tau * tau;
+    y = p.y - (accel == BounceAccel::fixed ? 0.5 * fixed_accel * tau * tau : 0.0);
+  };
+  Eigen::Matrix<double, 5, 5> normal = Eigen::Matrix<double, 5, 5>::Zero();
+  Eigen::Matrix<double, 5, 1> rhs = Eigen::Matrix<double, 5, 1>::Zero(), x;
+  double y = 0;
   for (int side = 0; side < 2; ++side)
     for (const FitPoint& p : side == 0 ? before : after) {
-      const double tau = p.t - t_c;
-      X(r, 0) = 1;
-      X(r, side == 0 ? 1 : 2) = side == 0 ? tau : -tau;
-      if (accel == BounceAccel::separate) X(r, 3 + side) = 0.5 * tau * tau;
-      if (accel == BounceAccel::shared) X(r, 3) = 0.5 * tau * tau;
-      y[r] = p.y - (accel == BounceAccel::fixed ? 0.5 * fixed_accel * tau * tau : 0.0);
-      ++r;
+      row_of(p, side, x, y);
+      normal.noalias() += x * x.transpose();
+      rhs += y * x;
     }
   Linear out;
-  out.beta = X.colPivHouseholderQr().solve(y);
-  const Eigen::VectorXd residual = y - X * out.beta;
-  out.ssr = residual.squaredNorm();
-  out.residuals_by_side.resize(2);
-  for (size_t i = 0; i < n; ++i) out.residuals_by_side[i < before.size() ? 0 : 1].push_back(residual[static_cast<long>(i)]);
+  out.beta = normal.topLeftCorner(k, k).ldlt().solve(rhs.head(k));
+  if (keep_residuals) out.residuals_by_side.resize(2);
+  for (int side = 0; side < 2; ++side)
+    for (const FitPoint& p : side == 0 ? before : after) {
+      row_of(p, side, x, y);
+      const double r = y - x.head(k).dot(out.beta);
+      out.ssr += r * r;
+      if (keep_residuals) out.residuals_by_side[static_cast<size_t>(side)].push_back(r);
+    }
   return out;
 }
 
@@ -101,7 +111,7 @@ std::optional<BounceFit> fit_bounce(const std::vector<FitPoint>& before, const s
     }
   }
   const double t_c = 0.5 * (a + b);
-  const Linear lin = solve_at(t_c, before, after, accel, fixed_accel);
+  const Linear lin = solve_at(t_c, before, after, accel, fixed_accel, true);
 
   BounceFit f;
   f.t_c = t_c;
