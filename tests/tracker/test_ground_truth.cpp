@@ -9,6 +9,7 @@
 #include "cor/tracker/synth.hpp"
 #include "cor/tracker/track.hpp"
 #include "temp_path.hpp"
+#include "truth_match.hpp"
 
 using namespace cor::tracker;
 namespace fs = std::filesystem;
@@ -50,11 +51,7 @@ Outcome run(const Scenario& s, const std::string& name) {
   return {truth, result};
 }
 
-const Bounce* matching(const TrackResult& r, const TruthBounce& t, double fps) {
-  for (const auto& b : r.bounces)
-    if (b.measured && std::abs(b.t_impact_s - t.t_s) < 2 / fps) return &b;
-  return nullptr;
-}
+using cor::test::matching;
 
 void expect_accurate(const Outcome& o, const Scenario& s, size_t expected_bounces) {
   ASSERT_GE(o.truth.bounces.size(), expected_bounces);

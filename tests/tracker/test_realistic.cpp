@@ -12,6 +12,7 @@
 #include "cor/tracker/synth.hpp"
 #include "cor/tracker/track.hpp"
 #include "temp_path.hpp"
+#include "truth_match.hpp"
 
 using namespace cor::tracker;
 namespace fs = std::filesystem;
@@ -34,11 +35,7 @@ Outcome render_and_track(const SynthPhysics& physics, const SynthCamera& camera,
   return {truth, result};
 }
 
-const Bounce* matching(const TrackResult& r, const TruthBounce& t, double fps) {
-  for (const auto& b : r.bounces)
-    if (b.measured && std::abs(b.t_impact_s - t.t_s) < 2 / fps) return &b;
-  return nullptr;
-}
+using cor::test::matching;
 
 // A 4 mm bead at 2000 fps, 0.1 mm/px, released from a chuck 25 mm above a plate seen 3 degrees from above,
 // in the realistic scene: what a user of the thesis's set-up records.
@@ -91,7 +88,9 @@ TEST(Realistic, HeldReleasedShadowedFrontLitColourDropMeetsTheTargets) {
   EXPECT_GE(*o.result.analysis.release_frame, o.truth.release_frame - 1);
   EXPECT_LE(static_cast<double>(*o.result.analysis.release_frame) / o.result.fps, o.truth.release_t_s + 0.003);
   for (const auto& d : o.result.detections)
-    if (d.phase == Phase::flight) EXPECT_GE(d.t_s, o.truth.release_t_s - 1e-9) << "frame " << d.frame;
+    if (d.phase == Phase::flight) {
+      EXPECT_GE(d.t_s, o.truth.release_t_s - 1e-9) << "frame " << d.frame;
+    }
   // The rest at the end is found, and nothing after it is a bounce.
   ASSERT_TRUE(o.result.analysis.rest_frame.has_value());
   EXPECT_NEAR(static_cast<double>(*o.result.analysis.rest_frame), static_cast<double>(o.truth.rest_start_frame), 40);

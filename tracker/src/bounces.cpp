@@ -6,17 +6,12 @@
 
 #include "bounce_fit.hpp"
 #include "cor/common/strings.hpp"
+#include "median.hpp"
 #include "phases.hpp"
 
 namespace cor::tracker {
 
 namespace {
-std::optional<double> median(std::vector<double> values) {
-  if (values.empty()) return std::nullopt;
-  auto mid = values.begin() + values.size() / 2;
-  std::nth_element(values.begin(), mid, values.end());
-  return *mid;
-}
 
 void add_flag(std::string& flags, const std::string& flag) {
   if (!flags.empty()) flags += '|';
@@ -182,7 +177,7 @@ std::optional<BounceFit> fit_with_lowest(std::vector<FitPoint>& before, std::vec
 }
 
 BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_seg, const std::vector<Detection>& dets,
-                                  size_t lowest_index, const AnalysisOptions& options, double frame_interval) {
+                                  size_t lowest_index, const AnalysisOptions& options) {
   const Detection& lowest = dets[lowest_index];
   BounceMeasurement b;
   b.t_impact_s = lowest.t_s;
@@ -227,7 +222,6 @@ BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_se
   if (b.accel_shared) add_flag(b.flags, "few_frames_shared_accel");
   if (fit->misfit_factor > 1.5) add_flag(b.flags, "correlated_residuals_errors_x" + format_sig(fit->misfit_factor, 2));
   if (options.plate_y_px && fit->y_c > *options.plate_y_px + 1) add_flag(b.flags, "contact_below_plate_line");
-  (void)frame_interval;
   return b;
 }
 }  // namespace
@@ -259,7 +253,7 @@ void reject_poor_fits(std::vector<BounceMeasurement>& bounces) {
   for (const auto& b : bounces)
     if (b.measured) sigmas.push_back(b.fit_sigma_px);
   if (sigmas.size() < 3) return;
-  const double typical = *median(sigmas);
+  const double typical = *median_of(sigmas);
   for (auto& b : bounces)
     if (b.measured && b.fit_sigma_px > std::max(4 * typical, 0.5)) {
       b.measured = false;
@@ -284,7 +278,7 @@ TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const Analys
   std::vector<double> diameters;
   for (const auto& d : dets)
     if (d.usable()) diameters.push_back(d.diameter_px);
-  result.diameter_px = median(diameters);
+  result.diameter_px = median_of(diameters);
   if (!result.diameter_px) result.diameter_px = span.diameter_px;
   ContactFinder finder{dets, {}, std::max(2.0, 0.1 * result.diameter_px.value_or(20.0))};
   for (size_t i = 0; i < dets.size(); ++i)
@@ -303,12 +297,8 @@ TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const Analys
   for (auto& d : dets)
     if (d.found && (d.flags & kTouchesPlate) && d.phase == Phase::flight) d.flags |= kInContact, d.phase = Phase::contact;
 
-  const double frame_interval = dets.size() > 1 ? (dets.back().t_s - dets.front().t_s) /
-                                                      std::max<double>(1, dets.back().frame - dets.front().frame)
-                                                : 0.0;
   for (size_t j = 0; j < contacts.size(); ++j) {
-    BounceMeasurement b = measure_contact(result.segments[j], result.segments[j + 1], dets, contacts[j], options,
-                                          frame_interval);
+    BounceMeasurement b = measure_contact(result.segments[j], result.segments[j + 1], dets, contacts[j], options);
     b.index = static_cast<int>(j + 1);
     b.segment_before = static_cast<int>(j);
     b.segment_after = static_cast<int>(j + 1);

@@ -7,6 +7,7 @@
 
 #include "cor/common/error.hpp"
 #include "cor/common/strings.hpp"
+#include "median.hpp"
 
 namespace cor::tracker {
 namespace {
@@ -48,12 +49,6 @@ cv::Mat median_colour(const std::vector<cv::Mat>& frames) {
         median.at<cv::Vec3f>(y, x)[c] = values[mid];
       }
   return median;
-}
-
-float median_in_place(std::vector<float>& v) {
-  if (v.empty()) return 0;
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-  return v[v.size() / 2];
 }
 
 cv::Vec3f unit(const cv::Vec3f& v) {

@@ -3,13 +3,10 @@
 #include <algorithm>
 #include <cmath>
 
+#include "median.hpp"
+
 namespace cor::tracker {
 namespace {
-
-double median_of(std::vector<double> v) {
-  std::nth_element(v.begin(), v.begin() + static_cast<long>(v.size() / 2), v.end());
-  return v[v.size() / 2];
-}
 
 bool seen_whole(const Detection& d) { return d.found && (d.flags & (kTouchesBorder | kUnreadable)) == 0; }
 
@@ -68,7 +65,7 @@ MotionSpan classify_motion(std::vector<Detection>& dets) {
     if (seen_whole(d)) diameters.push_back(d.diameter_px), areas.push_back(d.area_px);
   for (auto& d : dets) d.phase = Phase::none;
   if (diameters.empty()) return span;
-  const double diameter = median_of(diameters), area = median_of(areas);
+  const double diameter = median_in_place(diameters), area = median_in_place(areas);
   span.diameter_px = diameter;
   mark_other_sizes(dets, diameter, area);
 

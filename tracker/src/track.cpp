@@ -20,6 +20,7 @@
 #include "channel.hpp"
 #include "frame_range.hpp"
 #include "lens.hpp"
+#include "median.hpp"
 #include "reference.hpp"
 
 namespace cor::tracker {
@@ -131,9 +132,7 @@ struct WindowPredictor {
   // The median area of the last few detections: the particle's, even when one of them was not.
   std::optional<double> typical_area() const {
     if (areas.size() < 3) return std::nullopt;
-    std::vector<double> a(areas.begin(), areas.end());
-    std::nth_element(a.begin(), a.begin() + static_cast<long>(a.size() / 2), a.end());
-    return a[a.size() / 2];
+    return median_of(std::vector<double>(areas.begin(), areas.end()));
   }
   std::optional<std::pair<cv::Rect, cv::Point2d>> predict(double t, double fps) const {
     if (!last) return std::nullopt;
@@ -159,9 +158,7 @@ std::optional<double> median_diameter(const std::vector<Detection>& dets) {
   std::vector<double> d;
   for (const auto& det : dets)
     if (det.usable()) d.push_back(det.diameter_px);
-  if (d.empty()) return std::nullopt;
-  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-  return d[d.size() / 2];
+  return median_of(std::move(d));
 }
 
 // Gravity in px/s^2 from the flights' accelerations. Air drag makes a falling flight accelerate less
