@@ -18,7 +18,7 @@ struct TrackArgs {
   cor::tracker::TrackOptions options;
   double fps = 0, mm_per_px = 0, diameter_mm = 0, plate_y = -1;
   std::string threshold = "otsu", background = "auto", mode = "subtract", scale_from = "auto", accel = "free";
-  std::string roi, frames, channel = "auto", calibration;
+  std::string roi, frames, channel = "auto", calibration, rotate = "auto";
   double k1 = 0;
   bool no_window = false, quiet = false, overlay = false;
 };
@@ -85,6 +85,8 @@ cor::tracker::TrackOptions resolve(TrackArgs& a) {
   if (!a.roi.empty()) o.detect.roi = parse_roi(a.roi);
   if (!a.frames.empty()) o.frames = parse_frames(a.frames);
   o.colour_channel = pick<bool>(a.channel, "--channel", {{"auto", true}, {"grey", false}});
+  if (a.rotate != "auto")
+    o.quarter_turns_cw = pick<int>(a.rotate, "--rotate", {{"0", 0}, {"90", 1}, {"180", 2}, {"270", 3}});
   o.lens.k1 = a.k1;
   o.lens.calibration_file = a.calibration;
   if (a.background.rfind("median", 0) == 0) {
@@ -143,7 +145,7 @@ std::string compare_with_truth(const cor::tracker::TrackResult& result, const st
       {"fps", "--fps"}, {"mm_per_px", "--mm-per-px"}, {"diameter_mm", "--diameter-mm"},
       {"min_fit_points", "--min-fit-points"}, {"scale_from", "--scale-from"}, {"accel_fixed_to_g", "--accel g"},
       {"detect.plate_y_px", "--plate-y"}, {"detect.roi", "--roi"}, {"frames", "--frames"},
-      {"lens.calibration_file", "--calibration"}};
+      {"lens.calibration_file", "--calibration"}, {"quarter_turns_cw", "--rotate"}};
   for (auto [setting, flag] : flags)
     if (e.setting == setting) throw cor::UsageError(std::string(flag) + ": " + e.reason);
   throw cor::UsageError(e.what());
@@ -206,6 +208,9 @@ void register_track(CLI::App& app) {
   cmd->add_option("--frames", args->frames, "Track only frames A:B (indices from 0, B excluded; A: or :B)");
   cmd->add_option("--channel", args->channel, "Colour recordings: auto (the particle's colour when it stands out, "
                   "shadows do not) or grey")->capture_default_str();
+  cmd->add_option("--rotate", args->rotate, "Turn the frames clockwise by 0, 90, 180 or 270 deg before tracking, so "
+                  "that the fall is down the image; auto: turned when the particle falls toward a side or the top "
+                  "(a camera on its side or upside down) and the turned frames measure more bounces")->capture_default_str();
   cmd->add_option("--distortion-k1", args->k1, "Radial lens distortion k1 (OpenCV model, r normalised by a focal "
                   "length equal to the image width, about the image centre)");
   cmd->add_option("--calibration", args->calibration, "OpenCV camera calibration file (camera_matrix, "

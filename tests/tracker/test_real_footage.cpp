@@ -170,6 +170,15 @@ TEST(RealFootage, RedBallAtHalfTheFrameRateGivesTheSameBounces) {
   }, 2);
 }
 
+// Stored sideways, as a phone on its side or a camera mounted on its side gives it when the file holds
+// no rotation (the rotation flag of a phone's MP4 is applied by the decoder): the ball falls toward the
+// image's right. The tracker finds the fall's direction and turns the frames back.
+TEST(RealFootage, RedBallFromACameraOnItsSideGivesTheSameBounces) {
+  expect_copy_gives_the_same_bounces("side", [](Frames& frames) {
+    for (cv::Mat& f : frames) cv::rotate(f.clone(), f, cv::ROTATE_90_COUNTERCLOCKWISE);
+  });
+}
+
 // In grey levels only (a monochrome camera) the ball's shadows on the wall and the table are as dark as
 // the ball and merge with it near the table: the contacts are misplaced (a known limit of grey-level
 // tracking with strong shadows, see docs/tracker_robustness.md). What must not happen is a COR above 1

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "bead_scene.hpp"
 #include "cor/tracker/synth.hpp"
 #include "cor/tracker/track.hpp"
 #include "temp_path.hpp"
@@ -34,25 +35,8 @@ Outcome render_and_track(const SynthPhysics& physics, const SynthCamera& camera,
   return {truth, result};
 }
 
-// A 3 mm bead at 2000 fps and 0.1 mm/px (30 px across) dropped 25 mm: the sweep's high-speed scene.
-SynthCamera high_speed() {
-  SynthCamera camera;
-  camera.fps = 2000;
-  camera.width = 320;
-  camera.height = 360;
-  camera.mm_per_px = 0.1;
-  camera.format = "bmp";
-  return camera;
-}
-
-SynthPhysics bead() {
-  SynthPhysics physics;
-  physics.diameter_m = 0.003;
-  physics.drop_height_m = 0.025;
-  physics.cor = CorLaw::parse("0.8");
-  physics.min_rebound_mps = 0.3;  // two bounces, then at rest: keeps the render short
-  return physics;
-}
+SynthCamera high_speed() { return cor::test::high_speed_camera(); }
+SynthPhysics bead() { return cor::test::bead_drop(); }
 
 // Every true bounce with a flight after it is measured within the targets.
 void expect_bounces_within_targets(const Outcome& o, double fps, double cor_tolerance, double speed_tolerance) {

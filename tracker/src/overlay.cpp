@@ -6,6 +6,7 @@
 #include "cor/common/files.hpp"
 #include "cor/common/png.hpp"
 #include "cor/tracker/track.hpp"
+#include "frame_range.hpp"
 
 namespace cor::tracker {
 namespace {
@@ -65,7 +66,11 @@ cv::Mat tile(const cv::Mat& frame, cv::Point2d centre, double side, const Detect
 }
 }  // namespace
 
-void write_overlay(const FrameSource& source, const TrackResult& r, const std::filesystem::path& file) {
+void write_overlay(const FrameSource& stored, const TrackResult& r, const std::filesystem::path& file) {
+  // The positions are in the frames as tracked: turned when the fall was not down the stored frames.
+  const int turns = r.settings.value("quarter_turns_cw", 0);
+  const std::unique_ptr<FrameSource> turned = turns ? turned_frames(stored, nullptr, turns) : nullptr;
+  const FrameSource& source = turned ? *turned : stored;
   const double diameter = r.analysis.diameter_px.value_or(20.0);
   const double side = std::max(40.0, 5 * diameter);
   std::vector<cv::Mat> rows;

@@ -19,6 +19,7 @@
 #include "cor/common/strings.hpp"
 #include "channel.hpp"
 #include "frame_range.hpp"
+#include "orientation.hpp"
 #include "lens.hpp"
 #include "median.hpp"
 #include "reference.hpp"
@@ -460,6 +461,17 @@ TrackedFrames track_frames(const FrameSource& source, const Detector& detector, 
   return out;
 }
 
+// How many bounces a result measured that a rebound can give (COR <= 1): the frames turned the wrong
+// way give flights that are not ballistic about the rows and few such bounces.
+size_t plausible_bounces(const TrackResult& r) {
+  return std::count_if(r.bounces.begin(), r.bounces.end(), [](const Bounce& b) { return b.measured && b.cor <= 1; });
+}
+
+// Tracks the frames as stored, or turned by the given quarter turns; when the turn is automatic and the
+// particle falls toward a side or the top of the frames as stored, tracks them again turned so that it
+// falls down the rows, and keeps that when it measures more bounces (a check against a wrong turn).
+TrackResult track_turned_to_fall_down(FrameSource& source, const TrackOptions& options);
+
 void add_scale_warnings(TrackResult& r) {
   const auto& s = r.scale;
   auto compare = [&](const std::optional<double>& a, const char* an, const std::optional<double>& b, const char* bn) {
@@ -506,6 +518,41 @@ nlohmann::json settings_json(const TrackOptions& o, double fps) {
           {"colour_channel", o.colour_channel ? "auto" : "grey"}};
 }
 
+namespace {
+TrackResult track_turned_to_fall_down(FrameSource& source, const TrackOptions& options) {
+  auto turned_result = [&](int turns) {
+    const auto turned = turned_frames(source, &source, turns);
+    TrackResult t = track(static_cast<const FrameSource&>(*turned), options);
+    t.settings["quarter_turns_cw"] = turns;
+    return t;
+  };
+  if (options.quarter_turns_cw && *options.quarter_turns_cw != 0) return turned_result(*options.quarter_turns_cw);
+  TrackResult r = track(static_cast<const FrameSource&>(source), options);
+  r.settings["quarter_turns_cw"] = 0;
+  if (options.quarter_turns_cw) return r;
+  const FallDirection fall = fall_direction(r.detections);
+  if (!fall.known || fall.quarter_turns_cw == 0) return r;
+  const std::string seen = "the particle falls " + fall.describe() + " in the frames as stored (" +
+                           "fall " + format_sig(fall.angle_deg, 3) + " deg from the image's down; " +
+                           std::to_string(fall.agreeing) + " of " + std::to_string(fall.windows) + " windows of its motion agree)";
+  if (options.detect.roi || options.detect.plate_y_px || !options.lens.calibration_file.empty()) {
+    r.warnings.insert(r.warnings.begin(), seen + ": the frames are not turned because a region, plate row or "
+                      "calibration was given for them as stored; turn them (quarter_turns_cw) and give those for the turned frames");
+    return r;
+  }
+  TrackResult t = turned_result(fall.quarter_turns_cw);
+  if (plausible_bounces(t) <= plausible_bounces(r)) {
+    r.warnings.insert(r.warnings.begin(), seen + ", but turned to fall down the rows they measure no more bounces: "
+                      "tracked as stored");
+    return r;
+  }
+  t.warnings.insert(t.warnings.begin(), seen + ": tracked turned " + std::to_string(90 * fall.quarter_turns_cw) +
+                    " deg clockwise (positions are in the turned frames)");
+  return t;
+}
+
+}  // namespace
+
 TrackResult track(FrameSource& whole_source, const TrackOptions& options) {
   std::unique_ptr<FrameSource> range;
   if (options.frames) range = frame_range(whole_source, &whole_source, options.frames->first, options.frames->second);
@@ -515,7 +562,7 @@ TrackResult track(FrameSource& whole_source, const TrackOptions& options) {
   source.set_channel_mix(channel.mix);
   TrackOptions whole_range = options;
   whole_range.frames.reset();
-  TrackResult r = track(static_cast<const FrameSource&>(source), whole_range);
+  TrackResult r = track_turned_to_fall_down(source, whole_range);
   if (source.colour()) {
     r.settings["channel"] = channel.mix.describe();
     r.warnings.insert(r.warnings.begin(), "colour frames, tracked in " + channel.reason);

@@ -33,6 +33,9 @@ struct TrackOptions {
   BackgroundKind background = BackgroundKind::automatic;
   int median_frames = 25;
   bool colour_channel = true;  // colour frames: the channel chosen by the particle's colour (else grey)
+  // Quarter turns (clockwise, 0-3) of the frames before tracking, so that the fall is down the rows (a
+  // camera on its side or upside down). Empty: automatic, from the direction the particle falls in.
+  std::optional<int> quarter_turns_cw;
   // Only frames first..end-1 of the source (indices, not frame numbers), when set.
   std::optional<std::pair<size_t, size_t>> frames;
   LensOptions lens;
