@@ -19,7 +19,7 @@ struct TrackArgs {
   double fps = 0, mm_per_px = 0, diameter_mm = 0, plate_y = -1;
   std::string threshold = "otsu", background = "auto", mode = "subtract", scale_from = "auto", accel = "free";
   std::string roi, frames, channel = "auto", calibration, rotate = "auto";
-  double k1 = 0;
+  std::optional<double> k1;  // given (even 0): no estimate from the flights
   bool no_window = false, quiet = false, overlay = false;
 };
 
@@ -87,7 +87,7 @@ cor::tracker::TrackOptions resolve(TrackArgs& a) {
   o.colour_channel = pick<bool>(a.channel, "--channel", {{"auto", true}, {"grey", false}});
   if (a.rotate != "auto")
     o.quarter_turns_cw = pick<int>(a.rotate, "--rotate", {{"0", 0}, {"90", 1}, {"180", 2}, {"270", 3}});
-  o.lens.k1 = a.k1;
+  if (a.k1) o.lens.k1 = *a.k1, o.estimate_distortion = false;
   o.lens.calibration_file = a.calibration;
   if (a.background.rfind("median", 0) == 0) {
     o.background = BackgroundKind::median;
@@ -212,7 +212,8 @@ void register_track(CLI::App& app) {
                   "that the fall is down the image; auto: turned when the particle falls toward a side or the top "
                   "(a camera on its side or upside down) and the turned frames measure more bounces")->capture_default_str();
   cmd->add_option("--distortion-k1", args->k1, "Radial lens distortion k1 (OpenCV model, r normalised by a focal "
-                  "length equal to the image width, about the image centre)");
+                  "length equal to the image width, about the image centre); not given: estimated from the flights' "
+                  "curvature and removed when significant (0: none)");
   cmd->add_option("--calibration", args->calibration, "OpenCV camera calibration file (camera_matrix, "
                   "distortion_coefficients): distortion removed from the positions");
   cmd->add_flag("--overlay", args->overlay, "Also write overlay.png: the frames around each bounce with the "

@@ -23,6 +23,7 @@ target_include_directories(test_tracker_phases PRIVATE ${PROJECT_SOURCE_DIR}/tra
 # Which way is down: made-up detections (tracker/src/orientation.hpp is internal) and a turned render.
 cor_add_test(test_tracker_orientation SOURCES test_orientation.cpp LIBS tracker opencv_imgcodecs)
 target_include_directories(test_tracker_orientation PRIVATE ${PROJECT_SOURCE_DIR}/tracker/src)
+cor_add_test(test_tracker_lens_estimate SOURCES test_lens_estimate.cpp LIBS tracker)
 cor_add_test(test_tracker_view_edges SOURCES test_view_edges.cpp LIBS tracker)
 # The video tests check that FFmpeg's direct decoding is used where it is built.
 if(TARGET test_tracker_sources AND TARGET cor_video_libav)

@@ -21,6 +21,7 @@
 #include "frame_range.hpp"
 #include "orientation.hpp"
 #include "lens.hpp"
+#include "lens_estimate.hpp"
 #include "median.hpp"
 #include "reference.hpp"
 
@@ -472,6 +473,22 @@ size_t plausible_bounces(const TrackResult& r) {
 // falls down the rows, and keeps that when it measures more bounces (a check against a wrong turn).
 TrackResult track_turned_to_fall_down(FrameSource& source, const TrackOptions& options);
 
+// The lens distortion that the flights' curvature shows (lens_estimate.hpp), removed from the positions
+// when significant; reported either way when it is measurable.
+void correct_estimated_distortion(TrackResult& r, cv::Size image, const AnalysisOptions& analysis) {
+  const DistortionEstimate e = estimate_radial_distortion(r.detections, image, analysis);
+  if (e.points == 0) return;
+  r.settings["estimated_distortion_k1"] = e.significant ? nlohmann::json(e.k1) : nlohmann::json(nullptr);
+  if (!e.significant) return;
+  LensOptions lens;
+  lens.k1 = e.k1;
+  undistort_detections(lens, image, r.detections);
+  r.warnings.push_back("lens distortion estimated from the flights' curvature (none given): k1 " + format_sig(e.k1, 3) +
+                       " +- " + format_sig(e.k1_std, 2) + " (focal length = image width), flights' residuals " +
+                       format_sig(e.rms_before_px, 3) + " -> " + format_sig(e.rms_after_px, 3) +
+                       " px; positions corrected (give --distortion-k1 0 to keep them)");
+}
+
 void add_scale_warnings(TrackResult& r) {
   const auto& s = r.scale;
   auto compare = [&](const std::optional<double>& a, const char* an, const std::optional<double>& b, const char* bn) {
@@ -624,6 +641,7 @@ TrackResult track(const FrameSource& whole_source, const TrackOptions& options) 
   }
   std::vector<BounceMeasurement> measured;
   if (options.velocity == VelocityMethod::ballistic_fit) {
+    if (options.estimate_distortion && !options.lens.active()) correct_estimated_distortion(r, image, analysis);
     r.analysis = analyse_trajectory(r.detections, analysis);
     measured = r.analysis.bounces;
     gravity_scale(r.analysis, options.gravity_mps2, r.scale);

@@ -39,6 +39,9 @@ struct TrackOptions {
   // Only frames first..end-1 of the source (indices, not frame numbers), when set.
   std::optional<std::pair<size_t, size_t>> frames;
   LensOptions lens;
+  // When `lens` is not given: a radial distortion k1 estimated from the free flights' curvature, applied
+  // when it makes them significantly more ballistic (lens_estimate.hpp).
+  bool estimate_distortion = true;
   std::filesystem::path background_file;
   DetectOptions detect;
   VelocityMethod velocity = VelocityMethod::ballistic_fit;
