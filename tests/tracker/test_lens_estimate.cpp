@@ -18,34 +18,23 @@ using namespace cor::tracker;
 namespace fs = std::filesystem;
 
 namespace {
-struct Outcome {
-  SynthTruth truth;
-  TrackResult result;
-};
-
 // The sweep's high-speed bead in a taller view (the fall spans more of the lens's field), rendered with
 // distortion `k1` and tracked with the diameter as the only hint.
-Outcome render_and_track(double k1, const std::string& name) {
+cor::test::TrackedRender render_and_track(double k1, const std::string& name) {
   SynthCamera camera = cor::test::high_speed_camera();
   camera.width = 400;
   camera.height = 480;
   camera.scene.distortion_k1 = k1;
   SynthPhysics physics = cor::test::bead_drop();
   physics.drop_height_m = 0.035;
-  const fs::path dir = cor::test::temp_path("lens_" + name);
-  fs::remove_all(dir);
-  SynthTruth truth = render_drop_test(physics, camera, dir);
   TrackOptions options;
-  options.fps = camera.fps;
   options.diameter_mm = physics.diameter_m * 1000;
-  TrackResult result = track(*open_source(dir), options);
-  fs::remove_all(dir);
-  return {truth, result};
+  return cor::test::render_and_track(physics, camera, options, "lens_" + name);
 }
 }  // namespace
 
 TEST(LensEstimate, BarrelDistortionIsFoundFromTheFlightsAndRemoved) {
-  const Outcome o = render_and_track(-0.08, "barrel");
+  const cor::test::TrackedRender o = render_and_track(-0.08, "barrel");
   ASSERT_TRUE(o.result.settings.contains("estimated_distortion_k1"));
   ASSERT_FALSE(o.result.settings["estimated_distortion_k1"].is_null()) << "not found significant";
   // Within 0.008 (a tenth of it): what the flights' ends near the plate and the centroid's pixel-locking
@@ -64,7 +53,7 @@ TEST(LensEstimate, BarrelDistortionIsFoundFromTheFlightsAndRemoved) {
 }
 
 TEST(LensEstimate, AnUndistortedViewIsLeftAsItIs) {
-  const Outcome o = render_and_track(0, "none");
+  const cor::test::TrackedRender o = render_and_track(0, "none");
   ASSERT_TRUE(o.result.settings.contains("estimated_distortion_k1"));
   EXPECT_TRUE(o.result.settings["estimated_distortion_k1"].is_null()) << o.result.settings.dump();
 }

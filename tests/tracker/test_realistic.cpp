@@ -11,6 +11,7 @@
 
 #include "cor/tracker/synth.hpp"
 #include "cor/tracker/track.hpp"
+#include "bead_scene.hpp"
 #include "temp_path.hpp"
 #include "truth_match.hpp"
 
@@ -18,21 +19,11 @@ using namespace cor::tracker;
 namespace fs = std::filesystem;
 
 namespace {
-struct Outcome {
-  SynthTruth truth;
-  TrackResult result;
-};
+using Outcome = cor::test::TrackedRender;
 
 Outcome render_and_track(const SynthPhysics& physics, const SynthCamera& camera, TrackOptions options,
                          const std::string& name) {
-  const fs::path dir = cor::test::temp_path("realistic_" + name);
-  fs::remove_all(dir);
-  SynthTruth truth = render_drop_test(physics, camera, dir);
-  options.fps = camera.fps;
-  std::unique_ptr<FrameSource> source = open_source(camera.format == "mp4" ? dir / "video.mp4" : dir);
-  TrackResult result = track(*source, options);
-  fs::remove_all(dir);
-  return {truth, result};
+  return cor::test::render_and_track(physics, camera, options, "realistic_" + name);
 }
 
 using cor::test::matching;

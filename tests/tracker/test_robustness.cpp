@@ -17,22 +17,13 @@ using namespace cor::tracker;
 namespace fs = std::filesystem;
 
 namespace {
-struct Outcome {
-  SynthTruth truth;
-  TrackResult result;
-};
+using Outcome = cor::test::TrackedRender;
 
+// Tracked as the held-out checks run it: the defaults and the particle's diameter.
 Outcome render_and_track(const SynthPhysics& physics, const SynthCamera& camera, const std::string& name) {
-  const fs::path dir = cor::test::temp_path("robust_" + name);
-  fs::remove_all(dir);
-  SynthTruth truth = render_drop_test(physics, camera, dir);
   TrackOptions options;
-  options.fps = camera.fps;
   options.diameter_mm = physics.diameter_m * 1000;
-  std::unique_ptr<FrameSource> source = open_source(camera.format == "mp4" ? dir / "video.mp4" : dir);
-  TrackResult result = track(*source, options);
-  fs::remove_all(dir);
-  return {truth, result};
+  return cor::test::render_and_track(physics, camera, options, "robust_" + name);
 }
 
 SynthCamera high_speed() { return cor::test::high_speed_camera(); }
