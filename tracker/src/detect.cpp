@@ -1,6 +1,7 @@
 #include "cor/tracker/detect.hpp"
 
 #include <algorithm>
+#include <functional>
 #include <cmath>
 #include <cstdint>
 #include <opencv2/imgproc.hpp>
@@ -121,7 +122,8 @@ Blob describe_blob(const cv::Mat& labels, int label, const cv::Rect& box, bool f
 // Per-pixel weights of a blob (of `area` filled pixels) over `outer` (its box and a margin): its share of
 // the particle's contrast, clamped to [0, 1], zero beyond a 5x5 dilation of the blob, one in its filled
 // holes and its 3x3-eroded interior; the thesis mode weighs the filled blob's pixels 1.
-cv::Mat blob_weights(const cv::Mat& filled, const cv::Mat& holes, double area, const cv::Mat& diff, bool thesis) {
+cv::Mat blob_weights(const cv::Mat& filled, const cv::Mat& holes, double area, const cv::Mat& diff, bool thesis,
+                     const cv::Mat& frame, const cv::Mat& reference) {
   cv::Mat weights(filled.size(), CV_64F);
   if (thesis) {
     for (int y = 0; y < filled.rows; ++y)
@@ -130,26 +132,42 @@ cv::Mat blob_weights(const cv::Mat& filled, const cv::Mat& holes, double area, c
   }
   const cv::Mat eroded = erode_square3(filled), dilated = dilate_ellipse5(filled);
   // The particle's contrast: the median over (at most ~250 of) its interior pixels.
-  std::vector<float> interior;
+  std::vector<float> interior, particle_level, background_level;
   const int every = std::max(1, static_cast<int>(area / 250));
   int seen = 0;
   for (int y = 0; y < filled.rows; ++y)
     for (int x = 0; x < filled.cols; ++x)
-      if (eroded.at<uchar>(y, x) && !holes.at<uchar>(y, x) && seen++ % every == 0)
+      if (eroded.at<uchar>(y, x) && !holes.at<uchar>(y, x) && seen++ % every == 0) {
         interior.push_back(diff.at<float>(y, x));
-  const double scale = 1.0 / std::max(1e-3, median_of(interior));
+        particle_level.push_back(frame.at<float>(y, x));
+        background_level.push_back(reference.at<float>(y, x));
+      }
+  const double contrast = std::max(1e-3, median_of(interior)), scale = 1.0 / contrast;
+  // An edge pixel's contrast is the particle's level against the background behind that pixel, which
+  // differs from the interior's where the particle lies over a brighter or darker part of the scene (the
+  // top of a plate seen from above, a shadow): there the share of one interior contrast would cut the
+  // particle's edge and move its centre. For an opaque particle (its interior is its own level against the
+  // background: most of the median contrast) each edge pixel's share is rescaled by the ratio of the
+  // background's contrast behind the interior to that behind the pixel (within 0.5-2; exactly 1 on a
+  // uniform background). A transparent bead's interior is partly the background seen through it: kept.
+  const double particle = median_of(particle_level), behind = median_of(background_level);
+  const double own_contrast = std::abs(particle - behind);
+  const bool opaque = own_contrast > 0.5 * contrast;
   for (int y = 0; y < filled.rows; ++y) {
     const float* d = diff.ptr<float>(y);
+    const float* b = reference.ptr<float>(y);
     double* w = weights.ptr<double>(y);
     for (int x = 0; x < filled.cols; ++x) {
       // The interior is solid particle: weight 1 there keeps the diameter measure exact for shaded or
       // transparent particles whose inside is not uniformly dark.
-      if (eroded.at<uchar>(y, x) || holes.at<uchar>(y, x))
+      if (eroded.at<uchar>(y, x) || holes.at<uchar>(y, x)) {
         w[x] = 1;
-      else if (!dilated.at<uchar>(y, x))
+      } else if (!dilated.at<uchar>(y, x)) {
         w[x] = 0;
-      else
-        w[x] = std::clamp(static_cast<double>(d[x]) * scale, 0.0, 1.0);
+      } else {
+        const double local = opaque ? std::clamp(std::abs(particle - b[x]) / own_contrast, 0.5, 2.0) : 1.0;
+        w[x] = std::clamp(static_cast<double>(d[x]) * scale / local, 0.0, 1.0);
+      }
     }
   }
   return weights;
@@ -157,7 +175,10 @@ cv::Mat blob_weights(const cv::Mat& filled, const cv::Mat& holes, double area, c
 
 // Intensity-weighted centroid and blur-immune diameter of a blob. Each pixel's weight is its share of
 // the particle's contrast (so edge pixels count by coverage), 1 in filled holes.
-void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool thesis, Detection& d) {
+// `levels(outer, frame, reference)` gives the frame's and the reference's pixels over `outer` (a rectangle of
+// the region) in grey levels, the frame's light gain removed (not called in the thesis mode).
+void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool thesis,
+            const std::function<void(const cv::Rect&, cv::Mat&, cv::Mat&)>& levels, Detection& d) {
   const int pad = 3;
   cv::Rect outer(blob.box.x - pad, blob.box.y - pad, blob.box.width + 2 * pad, blob.box.height + 2 * pad);
   outer &= cv::Rect(0, 0, diff.cols, diff.rows);
@@ -165,7 +186,9 @@ void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool 
   cv::Rect inner(blob.box.x - outer.x, blob.box.y - outer.y, blob.box.width, blob.box.height);
   blob.filled.copyTo(filled(inner));
   blob.holes.copyTo(holes(inner));
-  const cv::Mat weights = blob_weights(filled, holes, blob.area, diff(outer), thesis);
+  cv::Mat frame_levels, reference_levels;
+  if (!thesis) levels(outer, frame_levels, reference_levels);
+  const cv::Mat weights = blob_weights(filled, holes, blob.area, diff(outer), thesis, frame_levels, reference_levels);
   double sw = 0, sx = 0, sy = 0;
   for (int y = 0; y < weights.rows; ++y) {
     const double* w = weights.ptr<double>(y);
@@ -614,7 +637,12 @@ Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& 
     if (&b != &*best && b.area >= 0.5 * best->area && !thesis) d.flags |= kSecondParticle;
 
   d.found = true;
-  refine(*best, diff, region, thesis, d);
+  auto levels = [&](const cv::Rect& outer, cv::Mat& frame_levels, cv::Mat& reference_levels) {
+    const cv::Rect in_image(outer.x + region.x, outer.y + region.y, outer.width, outer.height);
+    frame(in_image).convertTo(frame_levels, CV_32F, grey_units(frame) / light_gain(frame, region));
+    background_(in_image).convertTo(reference_levels, CV_32F, grey_units(background_));
+  };
+  refine(*best, diff, region, thesis, levels, d);
   const cv::Rect box(region.x + best->box.x, region.y + best->box.y, best->box.width, best->box.height);
   if (box.x <= 0 || box.y <= 0 || box.x + box.width >= frame.cols || box.y + box.height >= frame.rows)
     d.flags |= kTouchesBorder;
