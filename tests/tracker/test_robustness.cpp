@@ -145,3 +145,39 @@ TEST(Robustness, PerspectiveIsCorrectedFromTheApparentSize) {
   EXPECT_GT(o.result.analysis.perspective.size_change, 0.08);
   expect_bounces_within_targets(o, camera.fps, 0.015, 0.03);
 }
+
+// A ball large beside its bounces (12 mm, 60 px, dropped 50 mm at 2000 fps): it bounces low for most of
+// the recording and covers the same rows in more than half of the frames that the median reference
+// samples, so the reference held a ghost of it; the moving ball's image was cut where it overlapped the
+// ghost (area down by a third) and 2-9 bogus bounces (COR 0.50, 1.46...) were reported beside the true
+// ones. The reference is rebuilt from the frames in which the track puts the ball elsewhere.
+TEST(Robustness, LargeBallBouncingLowLeavesNoGhostInTheReference) {
+  SynthPhysics physics = bead();
+  physics.diameter_m = 0.012;
+  physics.drop_height_m = 0.05;
+  physics.min_rebound_mps = 0.05;
+  SynthCamera camera = high_speed();
+  camera.mm_per_px = 0.2;
+  camera.width = 450;
+  camera.height = 500;
+  const Outcome o = render_and_track(physics, camera, "large");
+  // The bounces whose rebound flies for 40 ms (80 frames) or more are measured within the targets; the
+  // last ones, a few frames each, need not be.
+  int checked = 0;
+  for (const auto& t : o.truth.bounces) {
+    if (t.rest_after || 2 * t.v_rebound_mps / 9.81 < 0.04) continue;
+    const Bounce* b = cor::test::matching(o.result, t, camera.fps);
+    ASSERT_NE(b, nullptr) << "bounce at " << t.t_s << " s not measured";
+    EXPECT_NEAR(b->cor, t.cor_image, 0.005) << "bounce at " << t.t_s;
+    EXPECT_NEAR(b->v_impact_mps / t.v_impact_mps, 1.0, 0.005) << "bounce at " << t.t_s;
+    ++checked;
+  }
+  EXPECT_GE(checked, 3);
+  // Every measured bounce is a true one.
+  for (const auto& b : o.result.bounces) {
+    if (!b.measured) continue;
+    bool true_one = false;
+    for (const auto& t : o.truth.bounces) true_one = true_one || std::abs(t.t_s - b.t_impact_s) < 2.0 / camera.fps;
+    EXPECT_TRUE(true_one) << "bogus bounce at " << b.t_impact_s << " s, COR " << b.cor;
+  }
+}

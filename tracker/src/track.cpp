@@ -19,6 +19,7 @@
 #include "cor/common/strings.hpp"
 #include "channel.hpp"
 #include "frame_range.hpp"
+#include "ghost.hpp"
 #include "orientation.hpp"
 #include "lens.hpp"
 #include "lens_estimate.hpp"
@@ -462,6 +463,26 @@ TrackedFrames track_frames(const FrameSource& source, const Detector& detector, 
   return out;
 }
 
+// When the reference holds the particle where it is in many of the sampled frames (ghost.hpp), the
+// frames are tracked again against a reference rebuilt from the frames in which it is elsewhere.
+void retrack_without_ghost(const FrameSource& source, const TrackOptions& options, TrackResult& r, Detector& detector,
+                           TrackedFrames& tracked) {
+  std::vector<double> thresholds;
+  for (const auto& d : tracked.detections)
+    if (d.found) thresholds.push_back(d.threshold);
+  if (thresholds.empty()) return;
+  auto clean = reference_without_ghost(source, detector.background(), tracked.detections, options.median_frames,
+                                       *median_of(thresholds));
+  if (!clean) return;
+  r.warnings.push_back("the particle is in the same place in " + format_sig(100 * clean->coverage, 2) +
+                       "% of the frames sampled for the reference, which held it there (" +
+                       std::to_string(clean->changed_px) + " px): the reference was rebuilt from the frames in "
+                       "which the track puts it elsewhere, and the frames tracked again");
+  detector = Detector(std::move(clean->image), options.detect, source.full_scale());
+  r.plate_y_px = detector.plate_y();
+  tracked = track_frames(source, detector, options, r.fps);
+}
+
 // How many bounces a result measured that a rebound can give (COR <= 1): the frames turned the wrong
 // way give flights that are not ballistic about the rows and few such bounces.
 size_t plausible_bounces(const TrackResult& r) {
@@ -612,6 +633,8 @@ TrackResult track(const FrameSource& whole_source, const TrackOptions& options) 
   if (!r.plate_y_px) r.warnings.push_back("no plate edge found in the reference frame: nothing masked");
 
   TrackedFrames tracked = track_frames(source, detector, options, r.fps);
+  if (options.background == BackgroundKind::automatic || options.background == BackgroundKind::median)
+    retrack_without_ghost(source, options, r, detector, tracked);
   undistort_detections(options.lens, detector.background().size(), tracked.detections);
   r.full_frame_searches = tracked.full_frame_searches;
   r.frames_read = tracked.detections.size();
