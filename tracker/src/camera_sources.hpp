@@ -83,9 +83,13 @@ class MrawSource : public FrameSource {
 
 // A video file through FFmpeg's decoder directly (libav_video.hpp: the frames as planes, BGR made only
 // for the rows read, as OpenCV makes it), else OpenCV's VideoCapture (FFmpeg, GStreamer, OpenCV's
-// MJPEG). Decoding is sequential by nature: a video within the budget is decoded once, in order, into
-// memory (preload); else frames are read in order with a small cache of recent frames, and a jump
-// seeks (verified; a backend that cannot seek exactly is re-opened and decoded forward).
+// MJPEG). Decoding is sequential by nature. After preload(), a video whose frames fit kInMemoryBytes is
+// decoded once, in order, into memory; a longer one read directly is streamed: decoded in order as it
+// is read, into a few reused buffers (the memory does not grow with the recording), the frames read
+// before the first jump back (the samples of the channel choice and the reference, read again and
+// again) kept, and a jump back decodes again from the start. Through OpenCV, frames are read in order
+// with a small cache of recent frames, and a jump seeks (verified; a backend that cannot seek exactly
+// is re-opened and decoded forward).
 class VideoSource : public FrameSource {
  public:
   explicit VideoSource(const std::filesystem::path& file);
@@ -95,15 +99,21 @@ class VideoSource : public FrameSource {
   cv::Mat read(size_t i) const override;
   cv::Mat read_native(size_t i) const override;
   bool read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const override;
-  bool reads_part_of_frames() const override { return preloaded_; }
+  bool reads_part_of_frames() const override { return preloaded_ || stream_ != nullptr; }
   // Which decoder reads the file: "FFmpeg (libavcodec, read directly)" or OpenCV's backend's name.
   const std::string& backend() const { return backend_; }
   bool colour() const override { return colour_; }
   bool random_access() const override { return preloaded_; }
   double full_scale() const override { return 255.0; }
   void preload(const std::function<void(size_t, size_t)>& progress) override;
-  // The memory the decoded frames may take (bytes); a longer recording is decoded as it is read.
-  static constexpr size_t kPreloadBudgetBytes = size_t{3} << 30;
+  // The memory that the decoded frames of a video kept whole may take (bytes); a longer recording is
+  // decoded as it is read. First touching memory costs 3-27 ms per MB on this project's VM, decoding a
+  // full-HD H.264 frame ~5 ms of CPU: above a few hundred frames, decoding twice is cheaper.
+  static constexpr size_t kInMemoryBytes = size_t{256} << 20;
+  // Of a streamed video, the frames kept (those read before the first jump back) at most.
+  static constexpr size_t kKeptFrames = 64;
+  // Whether the video is streamed (see above).
+  bool streamed() const { return stream_ != nullptr; }
   std::optional<double> fps() const override { return fps_; }
   std::string describe(size_t i) const override;
   std::string description() const override { return "video " + file_.string(); }
@@ -111,8 +121,12 @@ class VideoSource : public FrameSource {
 
  private:
   struct Decoder;
+  struct Stream;
   void preload_direct(const std::function<void(size_t, size_t)>& progress);
   const unsigned char* direct_planes(size_t i) const;
+  // Frame i's planes, kept alive while the caller holds them (preloaded: the arena's; streamed: a buffer).
+  std::shared_ptr<const unsigned char> planes_of(size_t i) const;
+  std::shared_ptr<const unsigned char> stream_planes(size_t i) const;
   bool read_direct_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const;
   cv::Mat bgr_buffer() const;
 
@@ -127,6 +141,7 @@ class VideoSource : public FrameSource {
   mutable std::mutex mutex_;  // guards decoder_: VideoCapture is neither thread-safe nor random access
   std::unique_ptr<Decoder> decoder_;
   std::unique_ptr<libav::Video> direct_;  // FFmpeg directly, when it reads the file (else OpenCV)
+  std::unique_ptr<Stream> stream_;        // a direct video over kInMemoryBytes, after preload
   std::string direct_failure_;            // why not, or why its frames end early (then under decoded_mutex_)
   std::thread decoding_;                  // decodes into arena_ (as planes) after preload
   std::atomic<bool> stop_decoding_{false};

@@ -2,18 +2,47 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
 #include "cor/common/error.hpp"
 #include "cor/common/strings.hpp"
 #include "median.hpp"
+#include "reference.hpp"
 
 namespace cor::tracker {
 namespace {
 
-// Frames as float BGR in 8-bit units, shrunk so that the longer side is at most 640 pixels: the choice
-// needs the particle's colour, not its edge, and 25 full-HD colour frames would be 600 MB of floats.
+// Frames as float BGR in 8-bit units, shrunk by a whole factor so that the longer side is at most 640
+// pixels: the choice needs the particle's colour, not its edge. Each frame is read and shrunk by means of
+// f x f blocks in one pass over its pixels (integer sums, exact), with no full-size float image: 25 of
+// those would be 600 MB of fresh memory for full-HD frames, and first touching memory is dear here.
+cv::Mat shrunk_bgr(const cv::Mat& native, int factor) {
+  const int channels = native.channels();
+  const cv::Size size(native.cols / factor, native.rows / factor);
+  cv::Mat out(size, CV_32FC3);
+  const float weight = (native.depth() == CV_16U ? 1.0f / 257 : 1.0f) / static_cast<float>(factor * factor);
+  std::vector<uint32_t> sums(static_cast<size_t>(size.width) * 3);
+  for (int y = 0; y < size.height; ++y) {
+    std::fill(sums.begin(), sums.end(), 0u);
+    for (int r = y * factor; r < (y + 1) * factor; ++r) {
+      if (native.depth() == CV_16U) {
+        const uint16_t* in = native.ptr<uint16_t>(r);
+        for (int x = 0; x < size.width * factor; ++x)
+          for (int c = 0; c < 3; ++c) sums[static_cast<size_t>(x / factor * 3 + c)] += in[x * channels + c];
+      } else {
+        const uchar* in = native.ptr<uchar>(r);
+        for (int x = 0; x < size.width * factor; ++x)
+          for (int c = 0; c < 3; ++c) sums[static_cast<size_t>(x / factor * 3 + c)] += in[x * channels + c];
+      }
+    }
+    float* o = out.ptr<float>(y);
+    for (size_t k = 0; k < sums.size(); ++k) o[k] = static_cast<float>(sums[k]) * weight;
+  }
+  return out;
+}
+
 std::vector<cv::Mat> sample_frames(const FrameSource& source, int samples) {
   const size_t n = std::min<size_t>(static_cast<size_t>(std::max(3, samples)), source.size());
   std::vector<cv::Mat> frames;
@@ -25,29 +54,28 @@ std::vector<cv::Mat> sample_frames(const FrameSource& source, int samples) {
     } catch (const Error&) {
       continue;  // an unreadable frame is reported when it is tracked
     }
-    if (native.channels() < 3) continue;
-    if (native.channels() == 4) cv::cvtColor(native, native, cv::COLOR_BGRA2BGR);
-    cv::Mat bgr;
-    native.convertTo(bgr, CV_32FC3, native.depth() == CV_16U ? 1.0 / 257 : 1.0);
-    const double shrink = std::min(1.0, 640.0 / std::max(bgr.cols, bgr.rows));
-    if (shrink < 1) cv::resize(bgr, bgr, cv::Size(), shrink, shrink, cv::INTER_AREA);
+    if (native.channels() < 3 || (native.depth() != CV_8U && native.depth() != CV_16U)) continue;
+    const int factor = std::max(1, (std::max(native.cols, native.rows) + 639) / 640);
+    cv::Mat bgr = shrunk_bgr(native, factor);
+    native.release();  // a video source's reused buffer, free for the next read
     if (!frames.empty() && bgr.size() != frames.front().size()) continue;
-    frames.push_back(bgr);
+    frames.push_back(std::move(bgr));
   }
   return frames;
 }
 
+// The per-pixel median colour, by the sorting network of per_pixel_median (the same order statistic as
+// sorting each pixel's values) over bands of rows, so that the copies it sorts stay small.
 cv::Mat median_colour(const std::vector<cv::Mat>& frames) {
   cv::Mat median(frames.front().size(), CV_32FC3);
-  std::vector<float> values(frames.size());
-  const size_t mid = frames.size() / 2;
-  for (int y = 0; y < median.rows; ++y)
-    for (int x = 0; x < median.cols; ++x)
-      for (int c = 0; c < 3; ++c) {
-        for (size_t k = 0; k < frames.size(); ++k) values[k] = frames[k].at<cv::Vec3f>(y, x)[c];
-        std::nth_element(values.begin(), values.begin() + static_cast<long>(mid), values.end());
-        median.at<cv::Vec3f>(y, x)[c] = values[mid];
-      }
+  constexpr int kBand = 16;
+  for (int y = 0; y < median.rows; y += kBand) {
+    const cv::Range rows(y, std::min(median.rows, y + kBand));
+    std::vector<cv::Mat> band;
+    band.reserve(frames.size());
+    for (const cv::Mat& f : frames) band.push_back(f.rowRange(rows).clone());
+    per_pixel_median(std::move(band)).copyTo(median.rowRange(rows));
+  }
   return median;
 }
 
@@ -70,32 +98,28 @@ ChannelChoice choose_channel(const FrameSource& source, int samples) {
   // The changes of every sampled frame against the median: along the background's own colour (light,
   // shadow, the grey levels of a grey particle) and off it (a coloured particle).
   std::vector<float> grey_changes, colour_changes;
-  struct Change {
-    cv::Vec3f off;
-    float grey;
-  };
-  std::vector<std::vector<Change>> strong(frames.size());
   cv::Vec3f mean_background(0, 0, 0);
   for (int y = 0; y < median.rows; ++y)
     for (int x = 0; x < median.cols; ++x) mean_background += median.at<cv::Vec3f>(y, x);
   const cv::Vec3f background_axis = unit(mean_background);
+  // Each pixel's own background colour direction, and a frame's change there off that direction
+  // (computed where needed rather than kept: 25 frames of them would be ~70 MB of fresh memory).
+  std::vector<cv::Vec3f> axes(median.total());
+  for (int y = 0, p = 0; y < median.rows; ++y)
+    for (int x = 0; x < median.cols; ++x, ++p) {
+      const cv::Vec3f m = median.at<cv::Vec3f>(y, x);
+      axes[static_cast<size_t>(p)] = cv::norm(m) > 10 ? unit(m) : background_axis;
+    }
+  const auto* background = median.ptr<cv::Vec3f>();  // continuous
+  auto change = [&](size_t k, size_t p) { return frames[k].ptr<cv::Vec3f>()[p] - background[p]; };
+  auto off_axis = [&](const cv::Vec3f& d, size_t p) { return d - axes[p] * d.dot(axes[p]); };
   const int stride = std::max(1, static_cast<int>(median.total() / 20000));  // noise from ~20,000 pixels a frame
-  std::vector<std::vector<cv::Vec3f>> off_axis(frames.size());
-  for (size_t k = 0; k < frames.size(); ++k) {
-    off_axis[k].resize(median.total());
-    for (int y = 0, p = 0; y < median.rows; ++y)
-      for (int x = 0; x < median.cols; ++x, ++p) {
-        const cv::Vec3f m = median.at<cv::Vec3f>(y, x);
-        const cv::Vec3f d = frames[k].at<cv::Vec3f>(y, x) - m;
-        const cv::Vec3f axis = cv::norm(m) > 10 ? unit(m) : background_axis;
-        const cv::Vec3f off = d - axis * d.dot(axis);
-        off_axis[k][p] = off;
-        if (p % stride == 0) {
-          grey_changes.push_back(std::abs(d.dot(luminance)));
-          colour_changes.push_back(static_cast<float>(cv::norm(off)));
-        }
-      }
-  }
+  for (size_t k = 0; k < frames.size(); ++k)
+    for (size_t p = 0; p < median.total(); p += static_cast<size_t>(stride)) {
+      const cv::Vec3f d = change(k, p);
+      grey_changes.push_back(std::abs(d.dot(luminance)));
+      colour_changes.push_back(static_cast<float>(cv::norm(off_axis(d, p))));
+    }
   // |grey change| of noise is half-normal (median 0.674 sigma); |off-axis change| is Rayleigh-like
   // (median 1.18 sigma).
   const double grey_sigma = std::max(0.3, median_in_place(grey_changes) / 0.6745);
@@ -107,12 +131,14 @@ ChannelChoice choose_channel(const FrameSource& source, int samples) {
   std::vector<cv::Point> strong_pixels;  // (frame, pixel)
   for (size_t k = 0; k < frames.size(); ++k) {
     int count = 0;
-    for (size_t p = 0; p < off_axis[k].size(); ++p)
-      if (cv::norm(off_axis[k][p]) > strong_level) {
-        direction += off_axis[k][p];
+    for (size_t p = 0; p < median.total(); ++p) {
+      const cv::Vec3f off = off_axis(change(k, p), p);
+      if (cv::norm(off) > strong_level) {
+        direction += off;
         strong_pixels.emplace_back(static_cast<int>(k), static_cast<int>(p));
         ++count;
       }
+    }
     frames_with_colour += count >= least_pixels;
   }
   out.reason = "grey: nothing in view changes colour";

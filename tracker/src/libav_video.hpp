@@ -29,6 +29,12 @@ class Video {
   // Decodes the next frame's planes into `planes` (frame_bytes()). False at the end of the stream; a
   // damaged stream ends early, and error() then says why.
   virtual bool next(unsigned char* planes) = 0;
+  // Decodes the next frame without keeping it (false as next() is).
+  virtual bool skip() = 0;
+  // Back to the first frame (a seek to the stream's start, the decoder's buffers kept), so that next()
+  // gives frame 0 again, as decoded the first time; false (and error()) when the file does not seek
+  // back to that frame, and then the video is to be opened again.
+  virtual bool rewind() = 0;
   virtual std::string error() const = 0;
   // Rows [first, first + count) of a frame's planes as BGR (3 bytes a pixel) into `count` rows of
   // `step` >= bgr_step() bytes at `bgr`, of which the first width() pixels are the frame's; `first` a

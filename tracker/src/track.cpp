@@ -415,8 +415,11 @@ TrackedFrames track_frames(const FrameSource& source, const Detector& detector, 
                                                              static_cast<int>((n + kRunFrames - 1) / kRunFrames))
                                              : 1;
   std::atomic<size_t> next_run{0}, done{0}, full_searches{0};
+  // A stream that decodes only what is read (a streamed video: in order, ahead on the decoder's threads)
+  // is read by rows directly; others are decoded whole ahead of the tracking.
   std::unique_ptr<FramePrefetcher> stream;
-  if (!source.random_access()) stream = std::make_unique<FramePrefetcher>(source, 8, 1);
+  if (!source.random_access() && !source.reads_part_of_frames())
+    stream = std::make_unique<FramePrefetcher>(source, 8, 1);
   std::mutex mutex;
   std::condition_variable finished;
   int running = threads;

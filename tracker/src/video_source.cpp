@@ -6,6 +6,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <deque>
+#include <map>
 #include <thread>
 #include <dlfcn.h>
 #include <sys/mman.h>
@@ -201,6 +202,37 @@ struct VideoSource::Decoder {
   }
 };
 
+// A streamed video: where its decoder is, the frames kept (read before the first jump back), the last
+// frame decoded and a few reused buffers, all in one arena of huge pages (a buffer is free when only the
+// pool holds it).
+struct VideoSource::Stream {
+  static constexpr size_t kPool = 4;
+  using Buffer = std::shared_ptr<unsigned char>;
+
+  explicit Stream(size_t frame_bytes)
+      : bytes((frame_bytes + 64 + 4095) / 4096 * 4096),  // libswscale's SIMD rows may read past a plane's end
+        arena((kKeptFrames + kPool) * bytes) {
+    for (size_t k = 0; k < kPool; ++k) pool.push_back(slot(kKeptFrames + k));
+  }
+  Buffer slot(size_t k) { return Buffer(arena.data() + k * bytes, [](unsigned char*) {}); }  // the arena owns it
+  Buffer free_buffer() {
+    for (const Buffer& b : pool)
+      if (b.use_count() == 1) return b;
+    return Buffer(new unsigned char[bytes], std::default_delete<unsigned char[]>());  // every one is held: rare
+  }
+
+  size_t bytes;
+  HugePageArena arena;
+  std::mutex mutex;        // guards what follows and the decoder
+  size_t next = 0;         // the frame the decoder gives next
+  bool collecting = true;  // until the first jump back the frames read are kept
+  std::map<size_t, Buffer> kept;
+  Buffer last;
+  size_t last_index = static_cast<size_t>(-1);
+  std::vector<Buffer> pool;
+  std::string failure;  // why the video could not be decoded to its end
+};
+
 VideoSource::VideoSource(const fs::path& file) : file_(file), decoder_(std::make_unique<Decoder>()) {
   decoder_->file = file;
   std::string why;
@@ -239,13 +271,23 @@ VideoSource::~VideoSource() {
 void VideoSource::preload(const std::function<void(size_t, size_t)>& progress) {
   if (preloaded_) return;
   std::lock_guard lock(mutex_);
-  if (direct_) {
+  if (direct_ && direct_->frame_bytes() * frames_ <= kInMemoryBytes) {
     preload_direct(progress);
     return;
   }
+  if (direct_) {
+    // Streamed: checked here that the decoder goes back to the first frame, as a jump back needs.
+    if (direct_->rewind()) {
+      stream_ = std::make_unique<Stream>(direct_->frame_bytes());
+      return;
+    }
+    direct_failure_ = "streamed, but it does not seek back to its start: " + direct_->error();
+    direct_.reset();
+    decoder_->reopen();
+  }
   const cv::Mat first = decoder_->read(0, describe(0));
   const size_t bytes = first.total() * first.elemSize() * frames_;
-  if (bytes > kPreloadBudgetBytes) return;
+  if (bytes > kInMemoryBytes) return;
   decoder_->reopen();
   // One arena in huge pages: first touching fresh memory is the dearest part of a preload on virtual
   // machines (~8 ms per MB in 4 KiB pages here, a third of that in 2 MiB pages).
@@ -275,11 +317,6 @@ void VideoSource::preload(const std::function<void(size_t, size_t)>& progress) {
 // the reference) works on the early ones while the later ones are decoded.
 void VideoSource::preload_direct(const std::function<void(size_t, size_t)>& progress) {
   const size_t frame_bytes = direct_->frame_bytes();
-  if (frame_bytes * frames_ > kPreloadBudgetBytes) {
-    direct_.reset();
-    direct_failure_ = "over the memory budget";
-    return;
-  }
   arena_ = std::make_shared<HugePageArena>(frame_bytes * frames_);  // >= 4 KiB spare at its end for SIMD reads
   preloaded_ = true;
   decoding_ = std::thread([this, frame_bytes, progress] {
@@ -315,11 +352,49 @@ const unsigned char* VideoSource::direct_planes(size_t i) const {
   return arena_->data() + i * direct_->frame_bytes();
 }
 
+std::shared_ptr<const unsigned char> VideoSource::planes_of(size_t i) const {
+  if (stream_) return stream_planes(i);
+  return std::shared_ptr<const unsigned char>(direct_planes(i), [](const unsigned char*) {});  // the arena's
+}
+
+// Frame i of a streamed video: kept, the last decoded, or decoded forward to it (from the start again
+// when it is behind the decoder).
+std::shared_ptr<const unsigned char> VideoSource::stream_planes(size_t i) const {
+  if (i >= frames_) throw Error(describe(i) + ": no such frame (the video has " + std::to_string(frames_) + ")");
+  Stream& s = *stream_;
+  std::lock_guard lock(s.mutex);
+  if (const auto kept = s.kept.find(i); kept != s.kept.end()) return kept->second;
+  if (s.last && s.last_index == i) return s.last;
+  auto fail = [&]() -> std::shared_ptr<const unsigned char> {
+    s.failure = direct_->error();
+    s.next = frames_;  // the next read goes back to the start
+    s.last.reset();
+    throw Error(describe(i) + ": cannot be decoded (the video ends early or is damaged" +
+                (s.failure.empty() ? std::string(")") : ": " + s.failure + ")"));
+  };
+  if (i < s.next) {
+    s.collecting = false;
+    s.last.reset();
+    s.next = 0;
+    if (!direct_->rewind()) return fail();
+  }
+  for (; s.next < i; ++s.next)
+    if (!direct_->skip()) return fail();
+  const bool keep = s.collecting && s.kept.size() < kKeptFrames;
+  Stream::Buffer buffer = keep ? s.slot(s.kept.size()) : s.free_buffer();
+  if (!direct_->next(buffer.get())) return fail();
+  ++s.next;
+  s.last = buffer;
+  s.last_index = i;
+  if (keep) s.kept.emplace(i, buffer);
+  return buffer;
+}
+
 cv::Mat VideoSource::read_native(size_t i) const {
   if (i >= frames_) throw Error(describe(i) + ": no such frame (the video has " + std::to_string(frames_) + ")");
-  if (preloaded_ && direct_) {
+  if ((preloaded_ || stream_) && direct_) {
     cv::Mat bgr = bgr_buffer();
-    direct_->bgr_rows(direct_planes(i), 0, direct_->coded_height(), bgr.data, bgr.step);
+    direct_->bgr_rows(planes_of(i).get(), 0, direct_->coded_height(), bgr.data, bgr.step);
     return bgr(cv::Rect(0, 0, direct_->width(), direct_->height()));
   }
   if (preloaded_) return frames_in_memory_[i];  // shared: callers convert, they do not write
@@ -334,6 +409,7 @@ cv::Mat VideoSource::read(size_t i) const {
 }
 
 bool VideoSource::read_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const {
+  if (stream_) return read_direct_rows(i, bands, frame);
   if (!preloaded_) {
     frame = read(i);
     return true;
@@ -370,7 +446,8 @@ cv::Mat VideoSource::bgr_buffer() const {
 
 // Only the rows asked for (widened to the chroma's row pairs) are converted to BGR and through the mix.
 bool VideoSource::read_direct_rows(size_t i, std::span<const cv::Range> bands, cv::Mat& frame) const {
-  const unsigned char* planes = direct_planes(i);
+  const std::shared_ptr<const unsigned char> held = planes_of(i);
+  const unsigned char* planes = held.get();
   const int rows = direct_->height(), align = direct_->row_alignment();
   frame.create(rows, direct_->width(), CV_8U);
   const cv::Mat bgr = bgr_buffer();
@@ -398,6 +475,11 @@ std::vector<std::pair<std::string, std::string>> VideoSource::metadata() const {
   if (direct_ && preloaded_) {
     std::lock_guard lock(decoded_mutex_);
     if (decoding_done_ && !direct_failure_.empty()) m.emplace_back("decoding_ended_early", direct_failure_);
+  }
+  if (stream_) {
+    m.emplace_back("decoded", "streamed (decoded as read, not kept whole)");
+    std::lock_guard lock(stream_->mutex);
+    if (!stream_->failure.empty()) m.emplace_back("decoding_ended_early", stream_->failure);
   }
   if (fps_) m.emplace_back("container_fps", format_double(*fps_));
   return m;

@@ -67,6 +67,29 @@ class LibavVideo final : public Video {
     return true;
   }
 
+  bool skip() override {
+    if (!first_.empty()) {
+      first_ = {};
+      return true;
+    }
+    return decode();
+  }
+
+  bool rewind() override {
+    first_ = {};
+    if (first_pts_ == AV_NOPTS_VALUE) return refuse_rewind("the first frame has no time stamp");
+    const int code = av_seek_frame(format_, stream_, first_pts_, AVSEEK_FLAG_BACKWARD);
+    if (code < 0) return refuse_rewind("FFmpeg cannot seek back to the start: " + av_message(code));
+    avcodec_flush_buffers(codec_);
+    flushed_ = false;
+    error_.clear();
+    if (!decode()) return refuse_rewind("no frame after seeking back to the start");
+    if (frame_->best_effort_timestamp != first_pts_) return refuse_rewind("seeking back did not land on the first frame");
+    first_.resize(frame_bytes_ + 64);
+    pack(first_.data());
+    return true;
+  }
+
   size_t bgr_step() const override { return 3 * static_cast<size_t>(FFALIGN(coded_width_, 32)); }
 
   // Converted as OpenCV converts: the coded width, into rows at least as long as OpenCV's BGR image's
@@ -141,6 +164,7 @@ class LibavVideo final : public Video {
     if (coded_width_ < width_ || coded_height_ < height_ || (coded_height_ & 1) || (coded_width_ & 1))
       return refuse(why, "frame size " + std::to_string(width_) + "x" + std::to_string(height_) + " is not read directly");
     pixel_format_ = format;
+    first_pts_ = frame_->best_effort_timestamp;
     chroma_shift_ = desc->log2_chroma_h;
     planes_ = av_pix_fmt_count_planes(format);
     size_t offset = 0;
@@ -187,6 +211,11 @@ class LibavVideo final : public Video {
         return false;
     }
     return videos == 1;
+  }
+
+  bool refuse_rewind(const std::string& reason) {
+    error_ = reason;
+    return false;
   }
 
   bool refuse(std::string& why, const std::string& reason) {
@@ -267,6 +296,7 @@ class LibavVideo final : public Video {
   size_t plane_step_[4] = {}, plane_offset_[4] = {};
   int plane_rows_[4] = {};
   size_t frame_bytes_ = 0;
+  int64_t first_pts_ = AV_NOPTS_VALUE;  // the first frame's time stamp, where rewind() seeks to
   std::vector<unsigned char> first_;
   mutable std::mutex mutex_;  // guards the conversion contexts (one per concurrent caller)
   mutable std::vector<SwsContext*> contexts_, free_;
