@@ -16,6 +16,7 @@
 #include "cor/common/csv.hpp"
 #include "cor/common/error.hpp"
 #include "camera_sources.hpp"
+#include "cor/tracker/track.hpp"
 #include "shared_data.hpp"
 #include "temp_path.hpp"
 
@@ -439,6 +440,78 @@ void expect_opencv_frames(const fs::path& file, size_t rows_every = 1) {
   EXPECT_EQ(i, src.size());
 }
 }  // namespace
+
+namespace {
+// A streamed video (as a recording too long to be kept whole is read: decoded in order as read, into a
+// few reused buffers) gives OpenCV's frames too: read in order, by rows, and after jumps back (a jump
+// back decodes again from the start), with the frames read before the first jump back kept.
+void expect_streamed_opencv_frames(const fs::path& file, size_t rows_every = 1) {
+  SCOPED_TRACE(file.string());
+  std::vector<cv::Mat> expected;
+  cv::VideoCapture capture(file.string(), cv::CAP_FFMPEG);
+  ASSERT_TRUE(capture.isOpened());
+  for (cv::Mat m; capture.read(m);) expected.push_back(m.clone());
+  VideoSource src(file, 0);
+  src.preload({});
+#ifdef COR_EXPECT_LIBAV
+  EXPECT_EQ(src.backend(), "FFmpeg (libavcodec, read directly)");
+  EXPECT_TRUE(src.streamed());
+#endif
+  if (!src.streamed()) GTEST_SKIP() << "FFmpeg is not read directly here: nothing streamed";
+  EXPECT_FALSE(src.random_access());
+  EXPECT_TRUE(src.reads_part_of_frames());
+  ASSERT_EQ(src.size(), expected.size());
+  const size_t n = expected.size();
+  // Samples spread over the recording first (kept), then every frame in order, then jumps back and forth.
+  std::vector<size_t> order{0, n / 3, n / 2, n - 1, n / 3};
+  for (size_t i = 0; i < n; ++i) order.push_back(i);
+  for (size_t i : {n - 2, size_t{1}, n / 2, size_t{0}, n - 1}) order.push_back(i);
+  cv::Mat rows;
+  for (size_t k = 0; k < order.size(); ++k) {
+    const size_t i = order[k];
+    ASSERT_EQ(cv::norm(src.read_native(i), expected[i], cv::NORM_INF), 0) << "frame " << i << " (read " << k << ")";
+    if (i % rows_every) continue;
+    const int h = expected[i].rows;
+    const cv::Range bands[] = {cv::Range(h / 5 | 1, h / 3 | 1), cv::Range(h - 7, h)};
+    EXPECT_FALSE(src.read_rows(i, bands, rows));
+    const cv::Mat whole = src.read(i);
+    for (const cv::Range& b : bands)
+      EXPECT_EQ(cv::norm(rows.rowRange(b), whole.rowRange(b), cv::NORM_INF), 0) << "frame " << i;
+  }
+}
+}  // namespace
+
+TEST(Video, StreamedGivesOpenCVsFramesMjpeg) {
+  auto dir = fresh_dir("video_stream_mjpg");
+  ASSERT_TRUE(write_video(dir / "drop.avi", "MJPG", 20));
+  expect_streamed_opencv_frames(dir / "drop.avi");
+}
+
+TEST(Video, StreamedGivesOpenCVsFramesMpeg4) {
+  auto dir = fresh_dir("video_stream_mp4");
+  if (!write_video(dir / "drop.mp4", "mp4v", 20)) GTEST_SKIP() << "no MPEG-4 writer in this OpenCV";
+  expect_streamed_opencv_frames(dir / "drop.mp4");
+}
+
+// The phone recording streamed: the tracking gives the same detections and bounces as with the video
+// kept whole (the same frames, the same reference, the same runs).
+TEST(Video, StreamedRealH264GivesTheSameTrack) {
+  const fs::path video = cor::test::shared_file("data/real/RedBall.mp4");
+  COR_REQUIRE_SHARED_FILE(video);
+  VideoSource whole(video), streamed(video, 0);
+  const TrackResult a = track(static_cast<FrameSource&>(whole), TrackOptions{});
+  const TrackResult b = track(static_cast<FrameSource&>(streamed), TrackOptions{});
+  ASSERT_EQ(a.detections.size(), b.detections.size());
+  for (size_t i = 0; i < a.detections.size(); ++i) {
+    EXPECT_EQ(a.detections[i].found, b.detections[i].found) << "frame " << i;
+    EXPECT_EQ(a.detections[i].x_px, b.detections[i].x_px) << "frame " << i;
+    EXPECT_EQ(a.detections[i].y_px, b.detections[i].y_px) << "frame " << i;
+  }
+  ASSERT_EQ(a.bounces.size(), b.bounces.size());
+  for (size_t k = 0; k < a.bounces.size(); ++k) {
+    if (a.bounces[k].measured) EXPECT_EQ(a.bounces[k].cor, b.bounces[k].cor) << "bounce " << k + 1;
+  }
+}
 
 TEST(Video, DirectDecodeGivesOpenCVsFramesMjpeg) {
   auto dir = fresh_dir("video_same_mjpg");

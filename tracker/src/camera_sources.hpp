@@ -92,7 +92,8 @@ class MrawSource : public FrameSource {
 // is re-opened and decoded forward).
 class VideoSource : public FrameSource {
  public:
-  explicit VideoSource(const std::filesystem::path& file);
+  // `in_memory_bytes`: the most that the decoded frames kept whole may take (kInMemoryBytes; 0: streamed).
+  explicit VideoSource(const std::filesystem::path& file, size_t in_memory_bytes = kInMemoryBytes);
   ~VideoSource() override;
   size_t size() const override { return frames_; }
   long frame_number(size_t i) const override { return static_cast<long>(i); }
@@ -131,6 +132,7 @@ class VideoSource : public FrameSource {
   cv::Mat bgr_buffer() const;
 
   std::filesystem::path file_;
+  size_t in_memory_bytes_;
   size_t frames_ = 0;
   std::optional<double> fps_;
   std::string backend_;

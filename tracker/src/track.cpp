@@ -404,7 +404,7 @@ size_t relink_runs(const Detector& detector, const FrameSource& source, const Tr
 // one worker per thread. The runs do not depend on the thread count, so neither do the results.
 TrackedFrames track_frames(const FrameSource& source, const Detector& detector, const TrackOptions& options,
                            double fps) {
-  constexpr size_t kRunFrames = 512;
+  constexpr size_t kRunFrames = 256;
   const size_t n = source.size();
   TrackedFrames out;
   out.detections.resize(n);

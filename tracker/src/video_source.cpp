@@ -233,7 +233,8 @@ struct VideoSource::Stream {
   std::string failure;  // why the video could not be decoded to its end
 };
 
-VideoSource::VideoSource(const fs::path& file) : file_(file), decoder_(std::make_unique<Decoder>()) {
+VideoSource::VideoSource(const fs::path& file, size_t in_memory_bytes)
+    : file_(file), in_memory_bytes_(in_memory_bytes), decoder_(std::make_unique<Decoder>()) {
   decoder_->file = file;
   std::string why;
   if (const libav::Module* m = libav::module(why)) direct_ = m->open(file, why);
@@ -271,7 +272,7 @@ VideoSource::~VideoSource() {
 void VideoSource::preload(const std::function<void(size_t, size_t)>& progress) {
   if (preloaded_) return;
   std::lock_guard lock(mutex_);
-  if (direct_ && direct_->frame_bytes() * frames_ <= kInMemoryBytes) {
+  if (direct_ && direct_->frame_bytes() * frames_ <= in_memory_bytes_) {
     preload_direct(progress);
     return;
   }
@@ -287,7 +288,7 @@ void VideoSource::preload(const std::function<void(size_t, size_t)>& progress) {
   }
   const cv::Mat first = decoder_->read(0, describe(0));
   const size_t bytes = first.total() * first.elemSize() * frames_;
-  if (bytes > kInMemoryBytes) return;
+  if (bytes > in_memory_bytes_) return;
   decoder_->reopen();
   // One arena in huge pages: first touching fresh memory is the dearest part of a preload on virtual
   // machines (~8 ms per MB in 4 KiB pages here, a third of that in 2 MiB pages).
