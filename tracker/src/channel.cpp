@@ -18,6 +18,16 @@ namespace {
 // pixels: the choice needs the particle's colour, not its edge. Each frame is read and shrunk by means of
 // f x f blocks in one pass over its pixels (integer sums, exact), with no full-size float image: 25 of
 // those would be 600 MB of fresh memory for full-HD frames, and first touching memory is dear here.
+template <typename Pixel>
+void add_row_blocks(const Pixel* in, int channels, int blocks, int factor, uint32_t* sums) {
+  for (int bx = 0; bx < blocks; ++bx, sums += 3)
+    for (int k = 0; k < factor; ++k, in += channels) {
+      sums[0] += in[0];
+      sums[1] += in[1];
+      sums[2] += in[2];
+    }
+}
+
 cv::Mat shrunk_bgr(const cv::Mat& native, int factor) {
   const int channels = native.channels();
   const cv::Size size(native.cols / factor, native.rows / factor);
@@ -27,15 +37,10 @@ cv::Mat shrunk_bgr(const cv::Mat& native, int factor) {
   for (int y = 0; y < size.height; ++y) {
     std::fill(sums.begin(), sums.end(), 0u);
     for (int r = y * factor; r < (y + 1) * factor; ++r) {
-      if (native.depth() == CV_16U) {
-        const uint16_t* in = native.ptr<uint16_t>(r);
-        for (int x = 0; x < size.width * factor; ++x)
-          for (int c = 0; c < 3; ++c) sums[static_cast<size_t>(x / factor * 3 + c)] += in[x * channels + c];
-      } else {
-        const uchar* in = native.ptr<uchar>(r);
-        for (int x = 0; x < size.width * factor; ++x)
-          for (int c = 0; c < 3; ++c) sums[static_cast<size_t>(x / factor * 3 + c)] += in[x * channels + c];
-      }
+      if (native.depth() == CV_16U)
+        add_row_blocks(native.ptr<uint16_t>(r), channels, size.width, factor, sums.data());
+      else
+        add_row_blocks(native.ptr<uchar>(r), channels, size.width, factor, sums.data());
     }
     float* o = out.ptr<float>(y);
     for (size_t k = 0; k < sums.size(); ++k) o[k] = static_cast<float>(sums[k]) * weight;
