@@ -509,7 +509,10 @@ TEST(Video, StreamedRealH264GivesTheSameTrack) {
   }
   ASSERT_EQ(a.bounces.size(), b.bounces.size());
   for (size_t k = 0; k < a.bounces.size(); ++k) {
-    if (a.bounces[k].measured) EXPECT_EQ(a.bounces[k].cor, b.bounces[k].cor) << "bounce " << k + 1;
+    EXPECT_EQ(a.bounces[k].measured, b.bounces[k].measured) << "bounce " << k + 1;
+    if (a.bounces[k].measured) {
+      EXPECT_EQ(a.bounces[k].cor, b.bounces[k].cor) << "bounce " << k + 1;
+    }
   }
 }
 
