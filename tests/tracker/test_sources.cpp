@@ -564,6 +564,16 @@ TEST(Video, TruncatedMp4IsAClearError) {
   EXPECT_EQ(src->read(0).size(), cv::Size(1080, 1920));
   const std::string e = error_of([&] { src->read(64); });
   EXPECT_TRUE(contains(e, "phone_cut.mp4 frame 64") && contains(e, "cannot be decoded")) << e;
+  // Streamed, the same: the first frames, then a clear error for each frame after the cut (known after
+  // the first, not decoded again).
+  VideoSource streamed(dir / "phone_cut.mp4", 0);
+  streamed.preload({});
+  EXPECT_EQ(streamed.read(0).size(), cv::Size(1080, 1920));
+  for (size_t i : {64, 63, 64}) {
+    const std::string s = error_of([&] { streamed.read(i); });
+    EXPECT_TRUE(contains(s, "phone_cut.mp4 frame " + std::to_string(i)) && contains(s, "cannot be decoded")) << s;
+  }
+  EXPECT_EQ(streamed.read(1).size(), cv::Size(1080, 1920));  // back to the start: still readable
 }
 
 TEST(TiffStack, PagesRoundTripAcrossChunks) {

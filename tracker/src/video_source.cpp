@@ -231,6 +231,7 @@ struct VideoSource::Stream {
   size_t last_index = static_cast<size_t>(-1);
   std::vector<Buffer> pool;
   std::string failure;  // why the video could not be decoded to its end
+  size_t end = static_cast<size_t>(-1);  // the first frame that could not be decoded
 };
 
 VideoSource::VideoSource(const fs::path& file, size_t in_memory_bytes)
@@ -366,12 +367,17 @@ std::shared_ptr<const unsigned char> VideoSource::stream_planes(size_t i) const 
   std::lock_guard lock(s.mutex);
   if (const auto kept = s.kept.find(i); kept != s.kept.end()) return kept->second;
   if (s.last && s.last_index == i) return s.last;
+  auto unreadable = [&]() {
+    return Error(describe(i) + ": cannot be decoded (the video ends early or is damaged" +
+                 (s.failure.empty() ? std::string(")") : ": " + s.failure + ")"));
+  };
+  if (i >= s.end) throw unreadable();  // known: not decoded again
   auto fail = [&]() -> std::shared_ptr<const unsigned char> {
     s.failure = direct_->error();
-    s.next = frames_;  // the next read goes back to the start
+    s.end = std::min(s.end, s.next);  // the frames from here on are not decoded again
+    s.next = frames_;                 // the next read goes back to the start
     s.last.reset();
-    throw Error(describe(i) + ": cannot be decoded (the video ends early or is damaged" +
-                (s.failure.empty() ? std::string(")") : ": " + s.failure + ")"));
+    throw unreadable();
   };
   if (i < s.next) {
     s.collecting = false;
