@@ -8,18 +8,20 @@
 # changes; the largest cell mass imbalance over the inflow (continuity_residual) is printed to judge it.
 # With DEM_THREADS the DEM's thread count (dem.threads, default the case's 0: all cores) changes.
 # With CONVECTION (explicit or implicit: the gas predictor, default the case's) and MAX_COURANT the gas step's
-# scheme and its Courant limit change.
-#   bench/cfd/full_bed_speed.sh [COR_BINARY] [SLICE_S (default 0.002)] [WORK_DIR (default out/bench/cfd_full)]
-#                               [TOLERANCE] [DEM_THREADS] [CONVECTION] [MAX_COURANT]
+# scheme and its Courant limit change; with DEM_STEPS_MAX the most DEM steps per gas step
+# (coupling.dem_steps_per_gas_step, adaptive below it).
+#   bench/cfd/full_bed_speed.sh [COR_BINARY] [SLICE_S (default 0.01)] [WORK_DIR (default out/bench/cfd_full)]
+#                               [TOLERANCE] [DEM_THREADS] [CONVECTION] [MAX_COURANT] [DEM_STEPS_MAX]
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 cor=${1:-$here/build/apps/cor/cor}
-slice=${2:-0.002}
+slice=${2:-0.01}
 work=${3:-$here/out/bench/cfd_full}
 tolerance=${4:-}
 dem_threads=${5:-}
 convection=${6:-}
 max_courant=${7:-}
+dem_steps_max=${8:-}
 mkdir -p "$work"
 work=$(cd "$work" && pwd)  # absolute: the slice case names the settled bed by path
 
@@ -28,10 +30,15 @@ ensure_settled "$cor" "$here" "$work"
 quoted() { if [[ -n "$1" ]]; then printf '"%s"' "$1"; fi; }  # a JSON string, or nothing (the case's own)
 restart_case "$here" "$work/settled/settled.csv" "$work/slice_case.json" "coupling.duration_s=$slice" \
   "coupling.average_from_s=0.0" "coupling.series_every=1" "gas.pressure_tolerance=$tolerance" \
-  "dem.threads=$dem_threads" "gas.convection=$(quoted "$convection")" "gas.max_courant=$max_courant"
-slice_dir="$work/slice${tolerance:+_tol$tolerance}${dem_threads:+_threads$dem_threads}${convection:+_$convection}${max_courant:+_cfl$max_courant}"
-"$cor" dem run "$work/slice_case.json" --out "$slice_dir" --quiet
-python3 - "$slice_dir/summary.json" "$slice_dir/series.csv" "$work/slice_case.json" <<'EOF'
+  "dem.threads=$dem_threads" "gas.convection=$(quoted "$convection")" "gas.max_courant=$max_courant" \
+  "coupling.dem_steps_per_gas_step=$dem_steps_max"
+slice_dir="$work/slice${tolerance:+_tol$tolerance}${dem_threads:+_threads$dem_threads}${convection:+_$convection}${max_courant:+_cfl$max_courant}${dem_steps_max:+_n$dem_steps_max}"
+echo "load average before the slice: $(cut -d' ' -f1-3 /proc/loadavg) ($(nproc) cores)"
+# The whole process's CPU time and peak memory besides the wall time: on a shared machine the wall time
+# stretches with the other jobs' load (the CPU time much less, though spinning barriers add to it).
+/usr/bin/time -f "%e %U %S %M" -o "$slice_dir.time" "$cor" dem run "$work/slice_case.json" --out "$slice_dir" --quiet
+echo "load average after the slice: $(cut -d' ' -f1-3 /proc/loadavg)"
+python3 - "$slice_dir/summary.json" "$slice_dir/series.csv" "$work/slice_case.json" "$slice_dir.time" <<'EOF'
 import csv, json, sys
 s = json.load(open(sys.argv[1]))
 rows = list(csv.DictReader(line for line in open(sys.argv[2]) if not line.startswith("#")))
@@ -48,5 +55,18 @@ print(f"  pressure tolerance {s['pressure_tolerance']:g}: worst cell mass imbala
 print(f"  gas predictor {s['convection']}, max Courant {s['max_courant']:g}, momentum sweeps per step mean "
       f"{sum(sweeps) / max(len(sweeps), 1):.1f}")
 print(f"  DEM threads {json.load(open(sys.argv[3]))['dem']['threads']} (0: all cores)")
-print(f"  wall time per simulated second: {per_s:.0f} s = {per_s / 60:.1f} min (target <= 20 min)")
+parts = s.get("wall_time_parts_s", {})
+if parts:
+    wall = s["wall_time_coupled_s"]
+    named = ("dem", "gas", "forces", "deposit")
+    rest = wall - sum(parts[k] for k in named)
+    print("  where the coupled wall time goes (s per simulated s, share): " + ", ".join(
+        f"{k} {parts[k] / s['duration_s']:.0f} ({parts[k] / wall:.0%})" for k in named) +
+        f", other (sampling, series, snapshots) {rest / s['duration_s']:.0f} ({rest / wall:.0%})")
+    print(f"  of the gas step: predictor {parts['gas_predictor'] / s['duration_s']:.0f}, pressure solve "
+          f"{parts['gas_pressure'] / s['duration_s']:.0f} s per simulated s")
+elapsed, user, system, rss_kb = open(sys.argv[4]).read().split()[-4:]
+print(f"  whole process: {float(elapsed):.1f} s wall, {float(user) + float(system):.1f} s CPU, peak memory "
+      f"{int(rss_kb) / 1024:.0f} MiB")
+print(f"  wall time per simulated second: {per_s:.0f} s = {per_s / 60:.1f} min (target <= 8 min)")
 EOF

@@ -4,7 +4,10 @@
 // the wall time per step, pressure iterations, the worst cell mass imbalance over the inflow and the gas
 // alone's wall time per simulated second. The particles' share is measured by bench/cfd/full_bed_speed.sh.
 //
-//   bench_cfd_gas_step [--steps 40] [--tolerance 1e-10]
+// With --implicit the backward-Euler predictor at --max-courant (the full-bed case's scheme: implicit, Courant 3);
+// the wall time of the predictor and of the pressure solve are printed besides the whole step's.
+//
+//   bench_cfd_gas_step [--steps 40] [--tolerance 1e-10] [--implicit] [--max-courant 0.5 | 3]
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
@@ -18,9 +21,13 @@ int main(int argc, char** argv) {
   using namespace cor::cfd;
   int steps = 40;
   double tolerance = 1e-10;
+  bool implicit = false;
+  double max_courant = 0;
   CLI::App app("one gas step on the full spouted-bed grid");
   app.add_option("--steps", steps, "gas steps")->check(CLI::Range(1, 100000))->capture_default_str();
   app.add_option("--tolerance", tolerance, "relative tolerance of the pressure solve")->capture_default_str();
+  app.add_flag("--implicit", implicit, "the implicit (backward Euler) momentum predictor");
+  app.add_option("--max-courant", max_courant, "Courant limit (default 0.5 explicit, 3 implicit)");
   CLI11_PARSE(app, argc, argv);
   try {
     const GridSpec spec{{26, 14, 167}, {0, 0, 0}, {0.154, 0.084, 1.0}};
@@ -30,6 +37,8 @@ int main(int argc, char** argv) {
     b.patches.push_back({"spout", 0.077 - 0.011, 0.077 + 0.011, 0.042 - 0.0055, 0.042 + 0.0055, 60.0});
     SolverSettings settings;
     settings.pressure_tolerance = tolerance;
+    if (implicit) settings.convection = Convection::implicit_upwind;
+    settings.max_courant = max_courant > 0 ? max_courant : (implicit ? 3.0 : 0.5);
     const GasProperties air;
     GasSolver gas(grid, air, b, settings);
     const size_t n = grid.cell_count();
@@ -53,8 +62,8 @@ int main(int argc, char** argv) {
       clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
       return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
     };
-    double wall = 0, cpu = 0, simulated = 0, worst = 0;
-    long iterations = 0;
+    double wall = 0, cpu = 0, simulated = 0, worst = 0, predictor = 0, pressure = 0;
+    long iterations = 0, sweeps = 0;
     for (int s = 0; s < steps; ++s) {
       const double dt = std::min(0.9 * gas.max_stable_dt(), 1e-3);
       gas.set_void_fraction(eps);
@@ -65,12 +74,18 @@ int main(int argc, char** argv) {
       wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       simulated += dt;
       iterations += r.pressure_iterations;
+      sweeps += r.momentum_sweeps;
+      predictor += r.predictor_wall_s;
+      pressure += r.pressure_wall_s;
       if (r.inflow_m3_s > 0) worst = std::max(worst, r.max_continuity_residual_m3_s / r.inflow_m3_s);
     }
     std::printf("gas step, %zu cells, tolerance %g: %.4f s wall (%.4f s CPU) per step, %.1f pressure iterations per "
                 "step, dt %.2e s (mean), worst cell imbalance %.2e of the inflow; gas alone %.0f s wall per simulated s\n",
                 n, tolerance, wall / steps, cpu / steps, static_cast<double>(iterations) / steps, simulated / steps,
                 worst, wall / simulated);
+    std::printf("  %s predictor at Courant %g: %.4f s wall per step (%.1f sweeps), pressure solve %.4f s wall per step\n",
+                implicit ? "implicit" : "explicit", settings.max_courant, predictor / steps,
+                static_cast<double>(sweeps) / steps, pressure / steps);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bench_cfd_gas_step: %s\n", e.what());

@@ -1,6 +1,7 @@
 #include "cor/cfd/coupled.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -39,6 +40,9 @@ void CoupledSimulation::refresh_view() {
 }
 
 StepReport CoupledSimulation::step() {
+  using Clock = std::chrono::steady_clock;
+  auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+  const auto t0 = Clock::now();
   // The weights of the last deposit belong to the current positions (nothing moved since).
   coupling_.forces({positions_, velocities_, dem_.radii()}, gas_, exchange_, forces_);
   std::vector<dem::Vec3> external(forces_.drag.size());  // the DEM keeps it: its own allocation each step
@@ -49,11 +53,20 @@ StepReport CoupledSimulation::step() {
   }
   dem_.set_external_forces(std::move(external));
   const int n = dem_steps_for_next_gas_step();
+  const auto t1 = Clock::now();
   dem_.run(n);
+  const auto t2 = Clock::now();
   refresh_view();
   coupling_.deposit({positions_, velocities_, dem_.radii()});
   gas_.set_void_fraction(coupling_.void_fraction());
+  const auto t3 = Clock::now();
   const StepReport report = gas_.step(n * dem_.dt(), &exchange_);
+  times_.forces_s += seconds(t0, t1);
+  times_.dem_s += seconds(t1, t2);
+  times_.deposit_s += seconds(t2, t3);
+  times_.gas_s += seconds(t3, Clock::now());
+  times_.predictor_s += report.predictor_wall_s;
+  times_.pressure_s += report.pressure_wall_s;
   last_iterations_ = report.pressure_iterations;
   last_sweeps_ = report.momentum_sweeps;
   return report;

@@ -358,6 +358,10 @@ json run_cfd_case(const CfdCase& c, const CfdRunOptions& options) {
   summary["wall_time_coupled_s"] = seconds_since(coupled_start);
   summary["wall_s_per_simulated_s"] = cpl.time() > 0 ? seconds_since(coupled_start) / cpl.time() : 0.0;
   summary["wall_time_s"] = seconds_since(start);
+  const CoupledWallTimes& parts = cpl.wall_times();
+  summary["wall_time_parts_s"] = {{"forces", parts.forces_s},       {"dem", parts.dem_s},
+                                  {"deposit", parts.deposit_s},     {"gas", parts.gas_s},
+                                  {"gas_predictor", parts.predictor_s}, {"gas_pressure", parts.pressure_s}};
   summary["restitution_usage"] = dem::usage_json(sim.restitution().usage());
   rec.save(options.out_dir);
   write_file_atomic(options.out_dir / "summary.json", summary.dump(2) + "\n");

@@ -1,12 +1,14 @@
 #include "cor/cfd/solver.hpp"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <string>
 #include <utility>
 
 #include "cor/common/error.hpp"
+#include "cor/common/threads.hpp"
 
 namespace cor::cfd {
 
@@ -126,7 +128,8 @@ std::pair<double, double> face_exchange(const MomentumExchange* exchange, int ax
 GasSolver::GasSolver(const Grid& grid, const GasProperties& gas, const Boundaries& boundaries,
                      SolverSettings settings)
     : grid_(grid), gas_(gas), boundaries_(boundaries), settings_(settings), u_(grid), u_star_(grid), d_(grid),
-      face_eps_(grid), pressure_solver_(cell_counts(grid)), face_stride_(face_strides(grid)) {
+      face_eps_(grid), pressure_solver_(cell_counts(grid)), face_stride_(face_strides(grid)),
+      predictor_choice_(0, available_threads(0)) {
   gas_.validate();
   validate(boundaries_, grid_);
   settings_.validate();
@@ -271,32 +274,31 @@ double GasSolver::pressure_difference_over_distance(int axis, const Index3& f, s
 //   a_c u* = eps rho u/dt + eps rho g + beta v_s - eps grad p_old + sum_n a_n u*_n,
 //   a_c = eps rho/dt + beta + sum_n a_n (ghosts folded in), a_n = eps (rho max(+-carrier, 0)/h + mu/h^2),
 // an M-matrix (diagonally dominant), so Gauss-Seidel converges for any dt.
-void GasSolver::assemble_momentum(double dt, const MomentumExchange* exchange) {
+void GasSolver::assemble_momentum(int axis, double dt, const MomentumExchange* exchange) {
   MomentumEquations& m = *momentum_;
-  for (int axis = 0; axis < 3; ++axis)
-    for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
-      const double eps = face_eps_.component[axis][id];
-      const auto [beta, beta_v] = face_exchange(exchange, axis, c);
-      const double u = u_.component[axis][id];
-      const double time_and_drag = eps * density_ / dt + beta;
-      double centre = time_and_drag;
-      for (int b = 0; b < 3; ++b) {
-        const double carrier = b == axis ? u : transverse_velocity(axis, f, b);
-        const double convection = eps * density_ / grid_.h(b), viscous = eps * gas_.viscosity_Pa_s / (grid_.h(b) * grid_.h(b));
-        for (int dir : {-1, 1}) {
-          const double a = convection * std::max(dir < 0 ? carrier : -carrier, 0.0) + viscous;
-          const bool inside = has_neighbour(axis, f, b, dir);
-          centre += inside ? a : a * (1 - ghost_sign(b, dir));
-          m.neighbour[2 * b + (dir > 0)].component[axis][id] = inside ? a : 0.0;
-        }
+  for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
+    const double eps = face_eps_.component[axis][id];
+    const auto [beta, beta_v] = face_exchange(exchange, axis, c);
+    const double u = u_.component[axis][id];
+    const double time_and_drag = eps * density_ / dt + beta;
+    double centre = time_and_drag;
+    for (int b = 0; b < 3; ++b) {
+      const double carrier = b == axis ? u : transverse_velocity(axis, f, b);
+      const double convection = eps * density_ / grid_.h(b), viscous = eps * gas_.viscosity_Pa_s / (grid_.h(b) * grid_.h(b));
+      for (int dir : {-1, 1}) {
+        const double a = convection * std::max(dir < 0 ? carrier : -carrier, 0.0) + viscous;
+        const bool inside = has_neighbour(axis, f, b, dir);
+        centre += inside ? a : a * (1 - ghost_sign(b, dir));
+        m.neighbour[2 * b + (dir > 0)].component[axis][id] = inside ? a : 0.0;
       }
-      m.centre.component[axis][id] = centre;
-      m.rhs.component[axis][id] = eps * density_ * (u / dt + settings_.gravity[axis]) + beta_v -
-                                  eps * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
-      // The correction's diagonal is the time and drag part only (incremental pressure correction): with the
-      // full a_c (SIMPLE's d) a single correction per step overshoots once the neighbours dominate a_c.
-      d_.component[axis][id] = eps / time_and_drag;
-    });
+    }
+    m.centre.component[axis][id] = centre;
+    m.rhs.component[axis][id] = eps * density_ * (u / dt + settings_.gravity[axis]) + beta_v -
+                                eps * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
+    // The correction's diagonal is the time and drag part only (incremental pressure correction): with the
+    // full a_c (SIMPLE's d) a single correction per step overshoots once the neighbours dominate a_c.
+    d_.component[axis][id] = eps / time_and_drag;
+  });
 }
 
 // One Gauss-Seidel pass over the unknown faces of `axis`, in storage order or reversed; returns the largest
@@ -333,33 +335,36 @@ double GasSolver::momentum_sweep(int axis, bool forward) {
 // Symmetric Gauss-Seidel per component until the largest change of a sweep is below momentum_tolerance of
 // the largest old speed, then the old pressure gradient is taken out of u* again (u* + d grad p_old), so
 // that the projection solves for the whole new pressure as with the explicit predictor. Returns the most
-// sweeps one component took.
+// sweeps one component took. The three components' equations are independent (the carriers are the old
+// field's), so they are assembled and solved side by side on up to three threads, each in its own storage
+// order: the result is the same for any thread count. The thread count is chosen by timing (ThreadChoice).
 int GasSolver::predict_implicit(double dt, const MomentumExchange* exchange) {
-  assemble_momentum(dt, exchange);
   double scale = 0;
   for (const auto& component : u_.component)
     for (double v : component) scale = std::max(scale, std::abs(v));
   const double tolerance = settings_.momentum_tolerance * std::max(scale, std::numeric_limits<double>::min());
-  int most_sweeps = 0;
+  std::array<int, 3> sweeps{};
+  std::array<double, 3> change{};
+  const int team = std::min(predictor_choice_.begin(), 3);
+#pragma omp parallel for num_threads(team) schedule(dynamic, 1) if (team > 1)
   for (int axis = 0; axis < 3; ++axis) {
-    int sweeps = 0;
-    double change = 0;
+    assemble_momentum(axis, dt, exchange);
     do {
-      change = std::max(momentum_sweep(axis, true), momentum_sweep(axis, false));
-      ++sweeps;
-    } while (change > tolerance && sweeps < settings_.momentum_max_sweeps);
-    if (change > tolerance || !std::isfinite(change))
-      throw Error("momentum predictor did not converge at step " + std::to_string(steps_ + 1) + " (t = " +
-                  std::to_string(time_) + " s): axis " + std::to_string(axis) + " still changed by " +
-                  std::to_string(change) + " m/s after " + std::to_string(sweeps) + " sweeps (tolerance " +
-                  std::to_string(tolerance) + " m/s)");
-    most_sweeps = std::max(most_sweeps, sweeps);
-  }
-  for (int axis = 0; axis < 3; ++axis)
+      change[axis] = std::max(momentum_sweep(axis, true), momentum_sweep(axis, false));
+      ++sweeps[axis];
+    } while (change[axis] > tolerance && sweeps[axis] < settings_.momentum_max_sweeps);
     for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
       u_star_.component[axis][id] += d_.component[axis][id] * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
     });
-  return most_sweeps;
+  }
+  predictor_choice_.done();
+  for (int axis = 0; axis < 3; ++axis)
+    if (change[axis] > tolerance || !std::isfinite(change[axis]))
+      throw Error("momentum predictor did not converge at step " + std::to_string(steps_ + 1) + " (t = " +
+                  std::to_string(time_) + " s): axis " + std::to_string(axis) + " still changed by " +
+                  std::to_string(change[axis]) + " m/s after " + std::to_string(sweeps[axis]) + " sweeps (tolerance " +
+                  std::to_string(tolerance) + " m/s)");
+  return *std::max_element(sweeps.begin(), sweeps.end());
 }
 
 // The pressure equation's face coefficients A eps d / distance (distance h between centres, h/2 from the top
@@ -472,10 +477,17 @@ StepReport GasSolver::step(double dt, const MomentumExchange* exchange) {
                 " s exceeds the stable limit " + std::to_string(limit) + " s (Courant " +
                 std::to_string(report.courant) + ", limit " + std::to_string(settings_.max_courant) +
                 (momentum_ ? ")" : ", or the explicit viscous limit)"));
+  using Clock = std::chrono::steady_clock;
+  auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
   update_face_void_fraction();
+  const auto t0 = Clock::now();
   report.momentum_sweeps = predict(dt, exchange);
+  const auto t1 = Clock::now();
   assemble_pressure_equation(dt);
+  const auto t2 = Clock::now();
   solve_pressure(report);
+  report.predictor_wall_s = seconds(t0, t1);
+  report.pressure_wall_s = seconds(t2, Clock::now());
   correct_velocity();
   std::swap(u_, u_star_);
   std::swap(p_, p_next_);

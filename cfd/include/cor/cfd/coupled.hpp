@@ -46,6 +46,16 @@ struct BedSample {
   int momentum_sweeps = 0;      // of the last gas step's implicit predictor (0: explicit)
 };
 
+// Wall time (steady clock) spent in each part of the coupled steps so far, summed over the steps.
+struct CoupledWallTimes {
+  double forces_s = 0;     // Coupling::forces (gas sampled at the particles, drag, exchange) and the copy to the DEM
+  double dem_s = 0;        // the n DEM steps
+  double deposit_s = 0;    // the particle arrays copied and their volume deposited (void fraction)
+  double gas_s = 0;        // GasSolver::step, of which:
+  double predictor_s = 0;  //   the momentum predictor
+  double pressure_s = 0;   //   the pressure solve
+};
+
 class CoupledSimulation {
  public:
   // Deposits the particles and gives the gas their void fraction as its starting state (no continuity
@@ -67,6 +77,7 @@ class CoupledSimulation {
   // Solids volume fraction of the bed: particle volume / (floor area * bed_height_m).
   double bed_solid_fraction() const;
 
+  const CoupledWallTimes& wall_times() const { return times_; }
   const Coupling& coupling() const { return coupling_; }
   const ParticleForces& last_forces() const { return forces_; }
   const dem::Simulation& dem() const { return dem_; }
@@ -88,6 +99,7 @@ class CoupledSimulation {
   std::vector<Vec3> positions_, velocities_;
   int last_iterations_ = 0;
   int last_sweeps_ = 0;
+  CoupledWallTimes times_;
 };
 
 // Time-averaged vertical particle velocity across the width (x) in horizontal slabs at given heights,

@@ -29,6 +29,7 @@
 #include "cor/cfd/gas.hpp"
 #include "cor/cfd/grid.hpp"
 #include "cor/cfd/pressure.hpp"
+#include "cor/common/thread_choice.hpp"
 
 namespace cor::cfd {
 
@@ -66,6 +67,10 @@ struct StepReport {
   int momentum_sweeps = 0;           // symmetric Gauss-Seidel sweeps of the implicit predictor (0: explicit)
   double inflow_m3_s = 0, outflow_m3_s = 0;  // gas volume flows through bottom and top
   double max_continuity_residual_m3_s = 0;   // max over cells |div(eps u) V + V d(eps)/dt|
+  // Wall time of the step's parts (steady clock): the momentum predictor (assembly and sweeps) and the
+  // pressure solve (coarse levels' coefficients and the MG-CG iterations); the rest is assembly, correction
+  // and the continuity check.
+  double predictor_wall_s = 0, pressure_wall_s = 0;
 };
 
 class GasSolver {
@@ -113,7 +118,7 @@ class GasSolver {
   double pressure_difference_over_distance(int axis, const Index3& f, size_t below, size_t above,
                                            const std::vector<double>& p) const;
   int predict_implicit(double dt, const MomentumExchange* exchange);
-  void assemble_momentum(double dt, const MomentumExchange* exchange);
+  void assemble_momentum(int axis, double dt, const MomentumExchange* exchange);
   double momentum_sweep(int axis, bool forward);
   double face_mean(const std::vector<double>& per_cell, int axis, const Index3& f) const;
   double largest_velocity_over_h() const;  // max |u_a| / h_a over all faces
@@ -148,6 +153,7 @@ class GasSolver {
   std::vector<double> rhs_, p_next_;
   MultigridPressureSolver pressure_solver_;
   std::array<std::array<size_t, 3>, 3> face_stride_;  // index step of axis's face layout along each axis
+  ThreadChoice predictor_choice_;  // one thread or all for the implicit predictor, by timing
   long steps_ = 0;
   double time_ = 0;
 };
