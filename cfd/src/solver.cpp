@@ -28,9 +28,12 @@ void SolverSettings::validate() const {
     throw Error("solver: min_void_fraction must lie in (0, 1), got " + std::to_string(min_void_fraction));
 }
 
-GasSolver::MomentumEquations::MomentumEquations(const Grid& grid)
-    : neighbour{FaceField(grid), FaceField(grid), FaceField(grid), FaceField(grid), FaceField(grid), FaceField(grid)},
-      centre(grid), rhs(grid) {}
+GasSolver::MomentumEquations::MomentumEquations(const Grid& grid) {
+  for (int axis = 0; axis < 3; ++axis) {
+    const Index3 d = grid.face_dims(axis);
+    face[axis].assign(static_cast<size_t>(d[0]) * d[1] * d[2], FaceEquation{});
+  }
+}
 
 MomentumExchange::MomentumExchange(const Grid& grid) {
   beta.assign(grid.cell_count(), 0);
@@ -275,8 +278,9 @@ double GasSolver::pressure_difference_over_distance(int axis, const Index3& f, s
 //   a_c = eps rho/dt + beta + sum_n a_n (ghosts folded in), a_n = eps (rho max(+-carrier, 0)/h + mu/h^2),
 // an M-matrix (diagonally dominant), so Gauss-Seidel converges for any dt.
 void GasSolver::assemble_momentum(int axis, double dt, const MomentumExchange* exchange) {
-  MomentumEquations& m = *momentum_;
+  std::vector<FaceEquation>& equations = momentum_->face[axis];
   for_each_unknown_face(grid_, axis, [&](const Index3& f, size_t id, FaceCells c) {
+    FaceEquation& e = equations[id];
     const double eps = face_eps_.component[axis][id];
     const auto [beta, beta_v] = face_exchange(exchange, axis, c);
     const double u = u_.component[axis][id];
@@ -289,11 +293,11 @@ void GasSolver::assemble_momentum(int axis, double dt, const MomentumExchange* e
         const double a = convection * std::max(dir < 0 ? carrier : -carrier, 0.0) + viscous;
         const bool inside = has_neighbour(axis, f, b, dir);
         centre += inside ? a : a * (1 - ghost_sign(b, dir));
-        m.neighbour[2 * b + (dir > 0)].component[axis][id] = inside ? a : 0.0;
+        e.neighbour[2 * b + (dir > 0)] = inside ? a : 0.0;
       }
     }
-    m.centre.component[axis][id] = centre;
-    m.rhs.component[axis][id] = eps * density_ * (u / dt + settings_.gravity[axis]) + beta_v -
+    e.inverse_centre = 1 / centre;
+    e.rhs = eps * density_ * (u / dt + settings_.gravity[axis]) + beta_v -
                                 eps * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
     // The correction's diagonal is the time and drag part only (incremental pressure correction): with the
     // full a_c (SIMPLE's d) a single correction per step overshoots once the neighbours dominate a_c.
@@ -304,7 +308,7 @@ void GasSolver::assemble_momentum(int axis, double dt, const MomentumExchange* e
 // One Gauss-Seidel pass over the unknown faces of `axis`, in storage order or reversed; returns the largest
 // change. A zero coefficient marks a ghost neighbour, whose index may lie outside the field.
 double GasSolver::momentum_sweep(int axis, bool forward) {
-  const MomentumEquations& m = *momentum_;
+  const std::vector<FaceEquation>& equations = momentum_->face[axis];
   std::vector<double>& u = u_star_.component[axis];
   const std::array<size_t, 3>& stride = face_stride_[axis];
   const Index3 dims = grid_.face_dims(axis);
@@ -319,13 +323,24 @@ double GasSolver::momentum_sweep(int axis, bool forward) {
       for (int ti = 0; ti < hi[0] - lo[0]; ++ti) {
         const Index3 f{order(ti, lo[0], hi[0]), order(tj, lo[1], hi[1]), order(tk, lo[2], hi[2])};
         const size_t id = f[0] * stride[0] + f[1] * stride[1] + f[2] * stride[2];
-        double sum = m.rhs.component[axis][id];
-        for (int b = 0; b < 3; ++b) {
-          const double below = m.neighbour[2 * b].component[axis][id], above = m.neighbour[2 * b + 1].component[axis][id];
+        const FaceEquation& e = equations[id];
+        // The row neighbours last: one of them was updated just before, and the sweep is a chain of such
+        // dependencies (latency-bound), so the terms that do not wait for it are summed first and the
+        // division is a multiplication by the stored 1/a_c.
+        double sum = e.rhs;
+        for (int b = 1; b < 3; ++b) {
+          const double below = e.neighbour[2 * b], above = e.neighbour[2 * b + 1];
           if (below != 0) sum += below * u[id - stride[b]];
           if (above != 0) sum += above * u[id + stride[b]];
         }
-        const double next = sum / m.centre.component[axis][id];
+        if (forward) {
+          if (e.neighbour[1] != 0) sum += e.neighbour[1] * u[id + 1];
+          if (e.neighbour[0] != 0) sum += e.neighbour[0] * u[id - 1];
+        } else {
+          if (e.neighbour[0] != 0) sum += e.neighbour[0] * u[id - 1];
+          if (e.neighbour[1] != 0) sum += e.neighbour[1] * u[id + 1];
+        }
+        const double next = sum * e.inverse_centre;
         largest_change = std::max(largest_change, std::abs(next - u[id]));
         u[id] = next;
       }

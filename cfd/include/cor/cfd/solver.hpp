@@ -143,10 +143,15 @@ class GasSolver {
   // the pressure being solved for (swapped with p_ once the solve converged).
   FaceField u_star_, d_, face_eps_;
   // The implicit predictor's equations a_c u = rhs + sum a_n u_n per unknown face (empty when explicit):
-  // neighbour n = 2 along + (dir > 0), 0 where the neighbour is a ghost (folded into a_c).
+  // neighbour n = 2 along + (dir > 0), 0 where the neighbour is a ghost (folded into a_c). One face's
+  // coefficients lie together (64 bytes, a cache line), per axis in the face order: a Gauss-Seidel sweep
+  // reads one stream instead of eight arrays.
+  struct alignas(64) FaceEquation {
+    std::array<double, 6> neighbour;
+    double rhs, inverse_centre;  // 1 / a_c
+  };
   struct MomentumEquations {
-    std::array<FaceField, 6> neighbour;
-    FaceField centre, rhs;
+    std::array<std::vector<FaceEquation>, 3> face;  // per axis
     explicit MomentumEquations(const Grid& grid);
   };
   std::optional<MomentumEquations> momentum_;
