@@ -2,7 +2,7 @@
 # Speed of the full spouted bed of Table 3.6, case B1 (bench/cfd/spouted_full.json: 44,800 beads, 26 x 14 x 167
 # cells, 60 m/s spout): settles the bed once (cached in WORK/settled, ~0.5 s of DEM time; the settled bed is
 # generated here, never committed), then runs a short coupled slice from it and prints the wall time per
-# simulated second (the issue's target: <= 20 min = 1200 s), gas steps, DEM steps per gas step and pressure
+# simulated second (issue 16: <= 8 min = 480 s on the idle machine), gas steps, DEM steps per gas step and pressure
 # iterations.
 # With TOLERANCE the pressure solve's relative tolerance (gas.pressure_tolerance, default the case's 1e-10)
 # changes; the largest cell mass imbalance over the inflow (continuity_residual) is printed to judge it.
@@ -58,13 +58,14 @@ print(f"  DEM threads {json.load(open(sys.argv[3]))['dem']['threads']} (0: all c
 parts = s.get("wall_time_parts_s", {})
 if parts:
     wall = s["wall_time_coupled_s"]
+    simulated = wall / per_s  # the last gas step may pass the slice's end
     named = ("dem", "gas", "forces", "deposit")
     rest = wall - sum(parts[k] for k in named)
     print("  where the coupled wall time goes (s per simulated s, share): " + ", ".join(
-        f"{k} {parts[k] / s['duration_s']:.0f} ({parts[k] / wall:.0%})" for k in named) +
-        f", other (sampling, series, snapshots) {rest / s['duration_s']:.0f} ({rest / wall:.0%})")
-    print(f"  of the gas step: predictor {parts['gas_predictor'] / s['duration_s']:.0f}, pressure solve "
-          f"{parts['gas_pressure'] / s['duration_s']:.0f} s per simulated s")
+        f"{k} {parts[k] / simulated:.0f} ({parts[k] / wall:.0%})" for k in named) +
+        f", other (sampling, series, snapshots) {rest / simulated:.0f} ({rest / wall:.0%})")
+    print(f"  of the gas step: predictor {parts['gas_predictor'] / simulated:.0f}, pressure solve "
+          f"{parts['gas_pressure'] / simulated:.0f} s per simulated s")
 elapsed, user, system, rss_kb = open(sys.argv[4]).read().split()[-4:]
 print(f"  whole process: {float(elapsed):.1f} s wall, {float(user) + float(system):.1f} s CPU, peak memory "
       f"{int(rss_kb) / 1024:.0f} MiB")

@@ -52,7 +52,13 @@ for label, s, summ in (("reference", ref, sref), ("candidate", cand, scand)):
           f"{min(s['dem_steps_per_gas_step'][1:]):.0f}-{max(s['dem_steps_per_gas_step'][1:]):.0f} "
           f"(mean {sum(s['dem_steps_per_gas_step'][1:]) / max(len(s['time_s']) - 1, 1):.1f}), "
           f"{summ['wall_time_coupled_s']:.0f} s wall")
-times = [t for t in ref["time_s"] if 0 < t <= cand["time_s"][-1]]
+# The first millisecond is the spout's impulsive start from rest (dp over W spikes to 10-25 in the first gas
+# step, whose size differs): shown on its own, the comparison is over the rest.
+start = 1e-3
+for label, s in (("reference", ref), ("candidate", cand)):
+    early = [x for t, x in zip(s["time_s"], s["dp_over_weight"]) if t < start]
+    print(f"{label}: largest dp/W in the first {start * 1e3:g} ms {max(early):.1f}")
+times = [t for t in ref["time_s"] if start <= t <= cand["time_s"][-1]]
 print(f"{'quantity':<20} {'reference mean':>15} {'candidate mean':>15} {'mean diff':>10} {'largest diff':>12}")
 for key in ("expansion_ratio", "top_height_m", "dp_over_weight", "ke_translational_J"):
     a = [at(ref, key, t) for t in times]
@@ -60,5 +66,6 @@ for key in ("expansion_ratio", "top_height_m", "dp_over_weight", "ke_translation
     ma, mb = sum(a) / len(a), sum(b) / len(b)
     largest = max(abs(x - y) for x, y in zip(a, b))
     print(f"{key:<20} {ma:>15.5g} {mb:>15.5g} {(mb - ma) / abs(ma):>+9.2%} {largest / abs(ma):>11.2%}")
-print("(differences relative to the reference's mean; largest over the reference's sample times, candidate interpolated)")
+print(f"(from {start * 1e3:g} ms on; differences relative to the reference's mean; largest over the reference's sample "
+      "times, candidate interpolated)")
 PY

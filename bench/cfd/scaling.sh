@@ -6,12 +6,12 @@
 # case's default settings. One more run on the B1 grid with only the lower half of the beads gives the memory per
 # particle (difference of the peak resident sizes, /usr/bin/time). Prints a table and writes WORK/scaling.csv.
 # A slice from the settled bed is the bed's start-up (the gas lifts the packed bed), as in full_bed_speed.sh.
-#   bench/cfd/scaling.sh [COR_BINARY] [SLICE_S (0.005)] [WORK_DIR (out/bench/cfd_full)] [GRIDS ("13x7x84 20x11x128
+#   bench/cfd/scaling.sh [COR_BINARY] [SLICE_S (0.01)] [WORK_DIR (out/bench/cfd_full)] [GRIDS ("13x7x84 20x11x128
 #                        26x14x167 34x18x216")]
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)
 cor=${1:-$here/build/apps/cor/cor}
-slice=${2:-0.005}
+slice=${2:-0.01}
 work=${3:-$here/out/bench/cfd_full}
 grids=${4:-13x7x84 20x11x128 26x14x167 34x18x216}
 mkdir -p "$work"
@@ -60,7 +60,7 @@ for line in open(sys.argv[1]):
     s = json.load(open(os.path.join(path, "summary.json")))
     cells = s["cells"][0] * s["cells"][1] * s["cells"][2]
     parts = s["wall_time_parts_s"]
-    d = s["duration_s"]
+    d = s["wall_time_coupled_s"] / s["wall_s_per_simulated_s"]  # simulated time (the last step may pass the slice's end)
     runs.append({"run": label, "particles": s["particles"], "cells": cells,
                  "cell_size_over_d": min(0.154 / s["cells"][0], 0.084 / s["cells"][1], 1.0 / s["cells"][2]) / 0.00404,
                  "gas_steps": s["gas_steps"], "wall_s_per_simulated_s": s["wall_s_per_simulated_s"],
