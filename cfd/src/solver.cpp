@@ -298,7 +298,7 @@ void GasSolver::assemble_momentum(int axis, double dt, const MomentumExchange* e
     }
     e.inverse_centre = 1 / centre;
     e.rhs = eps * density_ * (u / dt + settings_.gravity[axis]) + beta_v -
-                                eps * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
+            eps * pressure_difference_over_distance(axis, f, c.below, c.above, p_);
     // The correction's diagonal is the time and drag part only (incremental pressure correction): with the
     // full a_c (SIMPLE's d) a single correction per step overshoots once the neighbours dominate a_c.
     d_.component[axis][id] = eps / time_and_drag;
