@@ -68,7 +68,7 @@ void NeighborList::bin(const std::vector<Vec3>& x, double cell_size, Grid& grid)
 const ContactHistory* NeighborList::previous_history(int old_i, int old_j) const {
   if (old_i < 0 || old_j < 0 || static_cast<size_t>(old_i) + 1 >= old_row_start_.size()) return nullptr;
   for (size_t p = old_row_start_[old_i]; p < old_row_start_[old_i + 1]; ++p)
-    if (old_second_[p] == old_j) return old_history_[p].active ? &old_history_[p] : nullptr;
+    if (old_second_[p] == old_j) return old_touching_[p] ? &old_history_[p] : nullptr;
   return nullptr;
 }
 
@@ -97,6 +97,7 @@ void NeighborList::build_in_team(const std::vector<Vec3>& x, const std::vector<d
   if (t == 0) {
     old_second_.swap(second_);
     old_history_.swap(history_);
+    old_touching_.swap(touching_);
     old_row_start_.swap(row_start_);
     const double r_max = radii.empty() ? 0 : *std::max_element(radii.begin(), radii.end());
     bin(x, 2 * r_max + skin_m, *grid_);
@@ -149,7 +150,10 @@ void NeighborList::build_in_team(const std::vector<Vec3>& x, const std::vector<d
     for (int k = 0; k < nthreads; ++k) offset_[k + 1] = offset_[k] + local_second_[k].size();
     first_.resize(offset_[nthreads]);
     second_.resize(offset_[nthreads]);
-    history_.assign(offset_[nthreads], ContactHistory{});
+    // Histories are written only for the touching pairs handed over (zero-filling them all cost more
+    // than the rest of a build); the storage only grows.
+    if (history_.size() < offset_[nthreads]) history_.resize(offset_[nthreads]);
+    touching_.assign(offset_[nthreads], 0);
   }
   barrier();
   for (int i = begin; i < end; ++i) row_start_[i + 1] += offset_[t];
@@ -159,12 +163,15 @@ void NeighborList::build_in_team(const std::vector<Vec3>& x, const std::vector<d
     const int i = first_[p], j = second_[p];
     const int old_i = new_to_old ? (*new_to_old)[i] : i;
     const int old_j = new_to_old ? (*new_to_old)[j] : j;
-    if (const ContactHistory* h = previous_history(old_i, old_j)) history_[p] = *h;
+    if (const ContactHistory* h = previous_history(old_i, old_j)) {
+      history_[p] = *h;
+      touching_[p] = 1;
+    }
   }
   barrier();
   if (t == 0) {
     old_second_.clear();
-    old_history_.clear();
+    old_touching_.clear();
     old_row_start_.clear();
     ++builds_;
   }

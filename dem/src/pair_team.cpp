@@ -38,7 +38,7 @@ void PairTeam::rethrow_errors() {
     }
 }
 
-void PairTeam::partition(size_t n, const size_t* row, const int* second, const ContactHistory* history,
+void PairTeam::partition(size_t n, const size_t* row, const int* second, const std::uint8_t* touching,
                          const std::uint32_t* wall_touching) {
   part_.assign(static_cast<size_t>(threads_) + 1, n);
   part_[0] = 0;
@@ -63,7 +63,7 @@ void PairTeam::partition(size_t n, const size_t* row, const int* second, const C
   std::vector<double> cumulative(n + 1, 0);
   for (size_t i = 0; i < n; ++i) {
     double w = kParticleWeight + static_cast<double>(row[i + 1] - row[i]);
-    for (size_t p = row[i]; p < row[i + 1]; ++p) w += history[p].active ? kContactWeight : 0;
+    for (size_t p = row[i]; p < row[i + 1]; ++p) w += touching[p] ? kContactWeight : 0;
     cumulative[i + 1] = cumulative[i] + w;
   }
   share(part_, cumulative);

@@ -57,7 +57,7 @@ class PairTeam {
   // Shares of the own-particle pass (a wall contact costs about five particles' kicks) and of the pair
   // rows (row_start/second/history: the neighbour list in CSR form), after every rebuild and change of
   // the thread count.
-  void partition(size_t n, const size_t* row_start, const int* second, const ContactHistory* history,
+  void partition(size_t n, const size_t* row_start, const int* second, const std::uint8_t* touching,
                  const std::uint32_t* wall_touching);
   size_t own_begin(int thread) const { return own_part_[static_cast<size_t>(thread)]; }
   size_t pair_begin(int thread) const { return part_[static_cast<size_t>(thread)]; }

@@ -296,7 +296,7 @@ long Simulation::team_steps(const ContactLawPair<Law>& laws, long steps) {
 }
 
 void Simulation::partition_threads() {
-  team_->partition(x_.size(), neighbors_.row_start_data(), neighbors_.second_data(), neighbors_.history_data(),
+  team_->partition(x_.size(), neighbors_.row_start_data(), neighbors_.second_data(), neighbors_.touching_data(),
                    wall_touching_.data());
 }
 
@@ -454,8 +454,10 @@ template <class Law, bool kFullStep, bool kWindow>
 void Simulation::pair_forces(const Law& law, int thread) {
   const size_t begin = team_->pair_begin(thread), end = team_->pair_begin(thread + 1);
   const size_t* row = neighbors_.row_start_data();
+  const int* first = neighbors_.first_data();
   const int* second = neighbors_.second_data();
   ContactHistory* history = neighbors_.history_data();
+  std::uint8_t* touching = neighbors_.touching_data();
   Vec3* spill_force = team_->spill_force(thread);
   Vec3* spill_torque = team_->spill_torque(thread);
   // Raw pointers: the arrays' addresses stay in registers instead of being reloaded after every store.
@@ -464,41 +466,64 @@ void Simulation::pair_forces(const Law& law, int thread) {
   const double *radius = radius_.data(), *inv_mass = inv_mass_.data();
   Vec3 *force = f_.data(), *torque = torque_.data();
   const double dt = dt_;
-  for (size_t i = begin; i < end; ++i) {
-    const size_t p_end = row[i + 1];
-    size_t p = row[i];
-    if (p == p_end) continue;
-    const Vec3 xi = x[i], vi = v[i], wi = w[i];
-    const double ri = radius[i], inv_mass_i = inv_mass[i];
-    Vec3 force_i{}, torque_i{};
-    for (; p < p_end; ++p) {
-      const size_t j = static_cast<size_t>(second[p]);
-      const Vec3 d = xi - x[j];
-      const double r2 = norm2(d);
-      const double rj = radius[j], radsum = ri + rj;
-      ContactHistory& h = history[p];
-      if (r2 >= radsum * radsum) {
-        if (h.active) h.active = false;  // written only on change: most listed pairs never touch
-        continue;
+  // The thread's pairs in blocks, each in three passes: (1) which listed pairs touch (no branch on it:
+  // which do is unpredictable, and a mispredicted branch per pair cost more than the test), forgetting
+  // the contacts that ended; (2) the distances of those in contact, a loop of independent square roots
+  // and divisions (vectorised, where one contact's chain of them would stall the whole contact); (3) their
+  // forces, in the order of the pairs, so every sum is the one a single pass gives.
+  constexpr size_t kBlock = 256;
+  std::uint32_t contact[kBlock];
+  double distance2[kBlock], distance[kBlock], inv_distance[kBlock];
+  size_t i = static_cast<size_t>(-1);  // the row whose force and torque are being summed
+  Vec3 force_i{}, torque_i{};
+  for (size_t block = row[begin], pairs_end = row[end]; block < pairs_end; block += kBlock) {
+    const size_t block_end = std::min(pairs_end, block + kBlock);
+    size_t found = 0;
+    for (size_t p = block; p < block_end; ++p) {
+      const size_t a = static_cast<size_t>(first[p]), b = static_cast<size_t>(second[p]);
+      const double radsum = radius[a] + radius[b], r2 = norm2(x[a] - x[b]);
+      const std::uint8_t in_contact = r2 < radsum * radsum ? 1 : 0;
+      contact[found] = static_cast<std::uint32_t>(p - block);
+      distance2[found] = r2;
+      found += in_contact;
+      touching[p] &= in_contact;
+    }
+    for (size_t c = 0; c < found; ++c) {
+      distance[c] = std::sqrt(distance2[c]);
+      inv_distance[c] = 1.0 / distance[c];
+    }
+    for (size_t c = 0; c < found; ++c) {
+      const size_t p = block + contact[c];
+      if (static_cast<size_t>(first[p]) != i) {  // the next row: the last one's sum is complete
+        if (i != static_cast<size_t>(-1)) {
+          force[i] += force_i;
+          torque[i] += torque_i;
+        }
+        force_i = torque_i = Vec3{};
+        i = static_cast<size_t>(first[p]);
       }
-      const double r = std::sqrt(r2), inv_r = 1.0 / r;
+      const size_t j = static_cast<size_t>(second[p]);
+      const double r2 = distance2[c], r = distance[c], inv_r = inv_distance[c];
+      const double ri = radius[i], rj = radius[j], radsum = ri + rj;
+      ContactHistory& h = history[p];
       ContactKinematics k;
-      k.normal = d * inv_r;
+      k.normal = (x[i] - x[j]) * inv_r;
       k.overlap = radsum - r;
       k.lever_i = (r2 + (ri - rj) * radsum) * (0.5 * inv_r);  // (r^2 + r_i^2 - r_j^2) / 2r
       k.lever_j = r - k.lever_i;
       if constexpr (Law::kNeedsEffectiveRadius) k.r_eff = ri * rj / radsum;
-      const Vec3 spin = cross(wi * k.lever_i + w[j] * k.lever_j, k.normal);
+      const Vec3 spin = cross(w[i] * k.lever_i + w[j] * k.lever_j, k.normal);
       if constexpr (kFullStep)
-        set_contact_velocities<true>(k, vi - v[j], spin, v_damp[i] - v_damp[j],
+        set_contact_velocities<true>(k, v[i] - v[j], spin, v_damp[i] - v_damp[j],
                                      cross(w_damp[i] * k.lever_i + w_damp[j] * k.lever_j, k.normal));
       else
-        set_contact_velocities<false>(k, vi - v[j], spin, {}, {});
+        set_contact_velocities<false>(k, v[i] - v[j], spin, {}, {});
       // The effective mass is needed only by the damping window and by a new contact.
-      if constexpr (kWindow) k.m_eff = 1.0 / (inv_mass_i + inv_mass[j]);
-      const bool first_step = !h.active;
+      if constexpr (kWindow) k.m_eff = 1.0 / (inv_mass[i] + inv_mass[j]);
+      const bool first_step = !touching[p];
       if (first_step) {
-        if constexpr (!kWindow) k.m_eff = 1.0 / (inv_mass_i + inv_mass[j]);
+        touching[p] = 1;
+        if constexpr (!kWindow) k.m_eff = 1.0 / (inv_mass[i] + inv_mass[j]);
         ImpactInfo impact{std::max(0.0, -k.normal_velocity), material_[i], material_[j], temperature_[i],
                           temperature_[j], ri * rj / radsum, k.m_eff, false};
         start_contact(h, impact, law, thread);
@@ -514,6 +539,8 @@ void Simulation::pair_forces(const Law& law, int thread) {
       force_j -= f;
       torque_j -= n_cross_ft * k.lever_j;
     }
+  }
+  if (i != static_cast<size_t>(-1)) {
     force[i] += force_i;
     torque[i] += torque_i;
   }
@@ -583,8 +610,8 @@ Energies Simulation::energies() const {
   std::visit(
       [&](const auto& laws) {
         for (size_t p = 0; p < neighbors_.size(); ++p) {
+          if (!neighbors_.touching(p)) continue;
           const ContactHistory& h = neighbors_.history(p);
-          if (!h.active) continue;
           const int i = neighbors_.first(p), j = neighbors_.second(p);
           const double ri = radius_[i], rj = radius_[j];
           e.elastic_J += laws.pair.elastic_energy(std::max(0.0, ri + rj - norm(x_[i] - x_[j])), ri * rj / (ri + rj), h);
@@ -603,7 +630,7 @@ Energies Simulation::energies() const {
 
 size_t Simulation::particle_contacts() const {
   size_t count = 0;
-  for (size_t p = 0; p < neighbors_.size(); ++p) count += neighbors_.history(p).active ? 1 : 0;
+  for (size_t p = 0; p < neighbors_.size(); ++p) count += neighbors_.touching(p) ? 1 : 0;
   return count;
 }
 

@@ -150,14 +150,15 @@ TEST(NeighborList, RebuildKeepsHistory) {
   NeighborList list;
   list.build(x, radii, 0.001, 1);
   ASSERT_EQ(list.size(), 1u);
-  list.history(0).active = true;
+  EXPECT_FALSE(list.touching(0));  // a new list has no contacts
+  list.touching_data()[0] = 1;      // as the force loop marks a contact
   list.history(0).e = 0.42;
   x[2] = {0.0079, 0, 0};
   list.build(x, radii, 0.001, 2);
   ASSERT_EQ(list.size(), 2u);
-  EXPECT_TRUE(list.history(0).active);
+  EXPECT_TRUE(list.touching(0));
   EXPECT_DOUBLE_EQ(list.history(0).e, 0.42);
-  EXPECT_FALSE(list.history(1).active);
+  EXPECT_FALSE(list.touching(1));
 }
 
 // The threaded step (particles and pair rows shared out by cost, forces past a thread's rows through its

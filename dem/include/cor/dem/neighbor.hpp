@@ -1,9 +1,10 @@
 #pragma once
 // Verlet neighbour list with a skin, built from a linked-cell grid. Pairs (i < j) closer than
-// r_i + r_j + skin are listed once, grouped by i; each pair carries its contact history, which a rebuild
-// hands over to the same pair in the new list (so tangential springs and the e fixed at first overlap
+// r_i + r_j + skin are listed once, grouped by i; each pair in contact carries its contact history, which a
+// rebuild hands over to the same pair in the new list (so tangential springs and the e fixed at first overlap
 // survive rebuilds). The build runs on all threads: each builds the rows of its own range of particles.
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <vector>
@@ -33,12 +34,19 @@ class NeighborList {
   size_t size() const { return first_.size(); }
   int first(size_t pair) const { return first_[pair]; }
   int second(size_t pair) const { return second_[pair]; }
+  // A pair's contact history, meaningful only while touching(pair): entries are not cleared between
+  // contacts (a new contact's first step sets all of it), so that a build writes only the handed-over ones.
   ContactHistory& history(size_t pair) { return history_[pair]; }
   const ContactHistory& history(size_t pair) const { return history_[pair]; }
+  bool touching(size_t pair) const { return touching_[pair] != 0; }
   // Raw arrays for the force loop.
   const int* first_data() const { return first_.data(); }
   const int* second_data() const { return second_.data(); }
   ContactHistory* history_data() { return history_.data(); }
+  // Per pair, 1 while the pair is in contact (its history is live): the force loop sets and clears it. A
+  // build hands each touching pair's history over to the same pair in the new list.
+  std::uint8_t* touching_data() { return touching_.data(); }
+  const std::uint8_t* touching_data() const { return touching_.data(); }
   // The pairs of particle i (its row) are [row_start_data()[i], row_start_data()[i + 1]), sorted by j.
   const size_t* row_start_data() const { return row_start_.data(); }
   long builds() const { return builds_; }
@@ -50,10 +58,12 @@ class NeighborList {
 
   std::vector<int> first_, second_;
   std::vector<ContactHistory> history_;
+  std::vector<std::uint8_t> touching_;
   std::vector<size_t> row_start_;  // pairs of particle i: [row_start_[i], row_start_[i+1])
   // The previous build, kept only while the new one takes over its history.
   std::vector<int> old_second_;
   std::vector<ContactHistory> old_history_;
+  std::vector<std::uint8_t> old_touching_;
   std::vector<size_t> old_row_start_;
   std::vector<std::vector<int>> local_first_, local_second_;
   std::vector<size_t> offset_;

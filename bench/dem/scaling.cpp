@@ -1,0 +1,105 @@
+// DEM cost against particle count: particle-steps per second of a dense bed at rest under gravity (about
+// six contacts per sphere: a jittered simple-cubic packing of 4 mm glass beads, the peer settle case's
+// material and LSD law, in a box of walls), for N ~ 1e3, 1e4, 1e5 on 1 and 2 threads, and the memory per
+// particle (the growth of the process's resident set from before the particles were made to after the
+// run, divided by N: everything the engine keeps, the neighbour list and contact histories included).
+// Prints a table; a benchmark, not a test. Measure on an otherwise idle machine.
+//
+//   bench_dem_scaling [STEPS 300] [MAX_N 100000]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <malloc.h>
+#include <random>
+#include <string>
+
+#include "cor/dem/restitution.hpp"
+#include "cor/dem/simulation.hpp"
+
+namespace {
+
+using namespace cor::dem;
+
+// The resident set size in bytes (/proc/self/statm, field 2, in pages).
+double resident_bytes() {
+  std::ifstream statm("/proc/self/statm");
+  double size = 0, resident = 0;
+  statm >> size >> resident;
+  return resident * 4096.0;
+}
+
+constexpr double kDiameter = 0.004;
+
+SimulationSetup dense_bed(int side) {
+  SimulationSetup s;
+  LsdParameters& c = s.contact.emplace<LsdParameters>();
+  c.kn_N_per_m = 1e4;
+  c.kt_N_per_m = 2.0 / 7.0 * c.kn_N_per_m;
+  c.mu = 0.3;
+  s.restitution = make_restitution(RestitutionSpec::constant(0.9), {"default"});
+  s.dt_s = 5e-6;
+  s.skin_m = 0.0008;
+  // Spacing 0.3% under the diameter (overlaps of 0.6% of the radius, under the 1% start tolerance):
+  // every bead touches its six lattice neighbours; a jitter of 0.05% of d breaks the lattice's symmetry.
+  const double spacing = 0.997 * kDiameter, jitter = 0.0005 * kDiameter;
+  std::mt19937_64 random(12345);
+  std::uniform_real_distribution<double> offset(-jitter, jitter);
+  // The outer beads touch the side walls (the jitter's overlaps with them are within the start tolerance).
+  const double width = (side - 1) * spacing + kDiameter;
+  for (int k = 0; k < side; ++k)
+    for (int j = 0; j < side; ++j)
+      for (int i = 0; i < side; ++i) {
+        Particle p;
+        p.position = {0.5 * kDiameter + i * spacing + offset(random), 0.5 * kDiameter + j * spacing + offset(random),
+                      0.5 * kDiameter + k * spacing + std::abs(offset(random))};
+        p.radius_m = 0.5 * kDiameter;
+        p.density_kg_m3 = 2500;
+        s.particles.push_back(p);
+      }
+  const Vec3 lo{0, 0, 0}, hi{width, width, 2 * side * kDiameter};
+  s.walls = box_walls(lo, hi, 0, true);
+  s.domain = {lo, hi};
+  return s;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const long steps = argc > 1 ? std::atol(argv[1]) : 300;
+  const double max_n = argc > 2 ? std::atof(argv[2]) : 1e5;
+  if (steps <= 0 || !(max_n >= 1)) {
+    std::fprintf(stderr, "usage: %s [STEPS > 0] [MAX_N >= 1]\n", argv[0]);
+    return 2;
+  }
+  std::printf("%10s %8s %12s %14s %12s %16s %14s\n", "particles", "threads", "contacts", "wall_s", "us_per_step",
+              "particle_steps_s", "bytes_per_part");
+  for (const double target : {1e3, 1e4, 1e5}) {
+    if (target > max_n) break;
+    const int side = static_cast<int>(std::lround(std::cbrt(target)));
+    for (const int threads : {1, 2}) {
+      try {
+        malloc_trim(0);  // the previous run's freed memory back to the system, so that rss0 excludes it
+        const double rss0 = resident_bytes();
+        SimulationSetup setup = dense_bed(side);
+        setup.threads = threads;
+        Simulation sim(std::move(setup));
+        sim.run(std::max(20L, steps / 5));  // warm-up: the bed takes up its gravity load, the list settles
+        const auto start = std::chrono::steady_clock::now();
+        sim.run(steps);
+        const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        const double n = static_cast<double>(sim.size());
+        const double bytes = (resident_bytes() - rss0) / n;
+        std::printf("%10zu %8d %12zu %14.3f %12.1f %16.3e %14.0f\n", sim.size(), sim.threads(),
+                    sim.particle_contacts() + sim.wall_contacts(), wall, 1e6 * wall / static_cast<double>(steps),
+                    n * static_cast<double>(steps) / wall, bytes);
+      } catch (const std::exception& e) {
+        std::fprintf(stderr, "error: %s\n", e.what());
+        return 1;
+      }
+    }
+  }
+  return 0;
+}
