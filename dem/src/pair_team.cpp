@@ -20,8 +20,9 @@ bool PairTeam::set_threads(int threads) {
 }
 
 bool PairTeam::any_flag(int which) const {
+  const int slot = flags_[static_cast<size_t>(thread_index() * kFlagStride + kSlot)];
   for (int t = 0; t < threads_; ++t)
-    if (flags_[static_cast<size_t>(t * kFlagStride + which)]) return true;
+    if (flags_[static_cast<size_t>(t * kFlagStride + slot * kFlags + which)]) return true;
   return false;
 }
 

@@ -47,7 +47,20 @@ class PairTeam {
     if (threads_ > 1) barrier_->wait();
   }
 
-  int& flag(int thread, int which) { return flags_[static_cast<size_t>(thread * kFlagStride + which)]; }
+  // A step's flags: two sets per thread, used by alternate steps (slot = the step's number mod 2), so that
+  // a thread may raise the next step's flags while a slower one still reads this step's: a step needs no
+  // barrier after its flags are read. begin_step(thread, step) clears the thread's set of that step and
+  // makes it current for flag(); any_flag reads the current set of the calling thread's step.
+  void begin_step(int thread, long step) {
+    const int slot = static_cast<int>(step & 1);
+    int* line = &flags_[static_cast<size_t>(thread * kFlagStride)];
+    line[kSlot] = slot;
+    for (int which = 0; which < kFlags; ++which) line[slot * kFlags + which] = 0;
+  }
+  int& flag(int thread, int which) {
+    int* line = &flags_[static_cast<size_t>(thread * kFlagStride)];
+    return line[line[kSlot] * kFlags + which];
+  }
   bool any_flag(int which) const;
   // Exceptions must not cross the parallel region: the current one is kept (the thread's first) and
   // rethrown by the calling thread after it.
@@ -68,7 +81,9 @@ class PairTeam {
   void add_spilled_forces(int thread, Vec3* force, Vec3* torque);
 
  private:
-  static constexpr int kFlagStride = 16;  // one cache line per thread's flags
+  static constexpr int kFlags = 4;
+  static constexpr int kSlot = 2 * kFlags;  // where a thread's line keeps its current set
+  static constexpr int kFlagStride = 16;    // one cache line per thread's flags
   std::vector<size_t> part_, own_part_, spill_end_;
   std::vector<std::vector<Vec3>> spill_force_, spill_torque_;
   std::vector<std::exception_ptr> errors_;

@@ -78,6 +78,7 @@ Simulation::Simulation(SimulationSetup setup)
   const int threads = team_->threads();
   team_->set_threads(1);
   partition_threads();
+  team_->begin_step(0, 0);
   with_law([&](const auto& laws, auto full_step, auto window) {
     using Law = decltype(laws.pair);
     constexpr bool kFullStep = decltype(full_step)::value, kWindow = decltype(window)::value;
@@ -269,13 +270,14 @@ template <class Law, bool kFullStep, bool kWindow>
 long Simulation::team_steps(const ContactLawPair<Law>& laws, long steps) {
   const int t = thread_index();
   PairTeam& team = *team_;
-  team.flag(t, PairTeam::kFailed) = 0;
-  team.flag(t, PairTeam::kNonFinite) = 0;
   // A step is: own particles (first half kick, drift, own forces), pair forces, own particles (second half
   // kick). The second half kick of one step and the first of the next run in one pass over the particles
   // (the same arithmetic as two passes), except after the last step of the call or a step that raised a flag.
-  own_particles<Law, kFullStep, kWindow, false>(laws.wall, t);
+  // Two barriers per step: the flags alternate between two sets (PairTeam::begin_step), so none is needed
+  // after the stop flags are read.
   long done = 0;
+  team.begin_step(t, steps_ + 1);
+  own_particles<Law, kFullStep, kWindow, false>(laws.wall, t);
   while (true) {
     team.barrier();  // every position and every flag is visible to all
     if (team.any_flag(PairTeam::kNonFinite)) break;  // the particle that went non-finite was not advanced
@@ -284,11 +286,11 @@ long Simulation::team_steps(const ContactLawPair<Law>& laws, long steps) {
     team.barrier();
     ++done;
     const bool stop = done == steps || team.any_flag(PairTeam::kLeft) || team.any_flag(PairTeam::kFailed);
-    team.barrier();  // all have read the flags before any thread writes them again
     if (stop) {
       finish_kick(t, true);
       break;
     }
+    team.begin_step(t, steps_ + done + 1);
     own_particles<Law, kFullStep, kWindow, true>(laws.wall, t);
   }
   // Every thread read the same flags, so all leave together.
@@ -492,7 +494,17 @@ void Simulation::pair_forces(const Law& law, int thread) {
       distance[c] = std::sqrt(distance2[c]);
       inv_distance[c] = 1.0 / distance[c];
     }
+    // The histories of the pairs in contact are scattered through the list (most pairs do not touch),
+    // too irregularly for the hardware prefetcher: they are fetched a few contacts ahead.
+    constexpr size_t kAhead = 6;
+    auto prefetch_history = [&](size_t c) {
+      const char* entry = reinterpret_cast<const char*>(&history[block + contact[c]]);
+      __builtin_prefetch(entry, 1);
+      __builtin_prefetch(entry + sizeof(ContactHistory) - 1, 1);
+    };
+    for (size_t c = 0; c < std::min(found, kAhead); ++c) prefetch_history(c);
     for (size_t c = 0; c < found; ++c) {
+      if (c + kAhead < found) prefetch_history(c + kAhead);
       const size_t p = block + contact[c];
       if (static_cast<size_t>(first[p]) != i) {  // the next row: the last one's sum is complete
         if (i != static_cast<size_t>(-1)) {
