@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
 #include <fstream>
 #include <malloc.h>
 #include <random>
@@ -29,6 +30,14 @@ double resident_bytes() {
   double size = 0, resident = 0;
   statm >> size >> resident;
   return resident * 4096.0;
+}
+
+// The process's CPU time in s (all threads): beside the wall time it shows how much of the machine the
+// run had (on a loaded machine wall time exceeds CPU time / threads).
+double cpu_seconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 constexpr double kDiameter = 0.004;
@@ -74,8 +83,16 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "usage: %s [STEPS > 0] [MAX_N >= 1]\n", argv[0]);
     return 2;
   }
-  std::printf("%10s %8s %12s %14s %12s %16s %14s\n", "particles", "threads", "contacts", "wall_s", "us_per_step",
-              "particle_steps_s", "bytes_per_part");
+  auto load = [] {
+    std::ifstream in("/proc/loadavg");
+    std::string one;
+    in >> one;
+    return one;
+  };
+  std::printf("dense bed of 4 mm beads (LSD, e 0.9, mu 0.3, dt 5e-6 s), %ld timed steps; load average %s at start\n",
+              steps, load().c_str());
+  std::printf("%10s %8s %10s %9s %12s %16s %16s %15s\n", "particles", "threads", "contacts", "wall_s", "us_per_step",
+              "cpu_us_per_step", "particle_steps_s", "bytes_per_part");
   for (const double target : {1e3, 1e4, 1e5}) {
     if (target > max_n) break;
     const int side = static_cast<int>(std::lround(std::cbrt(target)));
@@ -87,19 +104,22 @@ int main(int argc, char** argv) {
         setup.threads = threads;
         Simulation sim(std::move(setup));
         sim.run(std::max(20L, steps / 5));  // warm-up: the bed takes up its gravity load, the list settles
+        const double cpu0 = cpu_seconds();
         const auto start = std::chrono::steady_clock::now();
         sim.run(steps);
         const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        const double cpu = cpu_seconds() - cpu0;
         const double n = static_cast<double>(sim.size());
         const double bytes = (resident_bytes() - rss0) / n;
-        std::printf("%10zu %8d %12zu %14.3f %12.1f %16.3e %14.0f\n", sim.size(), sim.threads(),
+        std::printf("%10zu %8d %10zu %9.3f %12.1f %16.1f %16.3e %15.0f\n", sim.size(), sim.threads(),
                     sim.particle_contacts() + sim.wall_contacts(), wall, 1e6 * wall / static_cast<double>(steps),
-                    n * static_cast<double>(steps) / wall, bytes);
+                    1e6 * cpu / static_cast<double>(steps), n * static_cast<double>(steps) / wall, bytes);
       } catch (const std::exception& e) {
         std::fprintf(stderr, "error: %s\n", e.what());
         return 1;
       }
     }
   }
+  std::printf("load average %s at the end\n", load().c_str());
   return 0;
 }

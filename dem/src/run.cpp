@@ -60,11 +60,18 @@ class Outputs {
 
 // With threads "auto", a run probes now and then (every 2000 steps, up to every 8000 while the choice
 // stays the same) whether one thread or all are faster over 200 steps and uses the faster (ThreadChoice,
-// common/thread_choice.hpp, with steps as its units).
+// common/thread_choice.hpp, with steps as its units). All threads are kept when they took under 0.92 of
+// the one-thread time. With ThreadChoice's default of 0.8 the peer settle case on the idle 2-core machine
+// ran more than half of its steps on one thread (auto 12.6 s against 10.4 s on 2 threads and 14.5 s on 1:
+// the 2-thread gain of its phases lies around 0.7-0.85, so many probes fell on the wrong side of 0.8),
+// while a loaded machine, where one thread wins, gives 2-thread probes well above 1 (the step's barriers
+// wait for a descheduled partner), which 0.92 still refuses.
+constexpr double kRequiredGain = 0.92;
 class ThreadChooser {
  public:
   ThreadChooser(Simulation& sim, bool enabled)
-      : sim_(sim), enabled_(enabled && sim.max_threads() > 1), choice_(0, sim.max_threads(), {200, 2000, 8000, 10}) {}
+      : sim_(sim), enabled_(enabled && sim.max_threads() > 1),
+        choice_(0, sim.max_threads(), {200, 2000, 8000, 10, kRequiredGain}) {}
   // Call before running from the current step on; returns how many steps may run before after().
   long before() {
     if (!enabled_) return std::numeric_limits<long>::max();
@@ -74,11 +81,15 @@ class ThreadChooser {
   }
   void after(long steps) {
     if (enabled_) choice_.done(steps, seconds_since(start_));
+    (sim_.threads() > 1 ? steps_on_all_ : steps_on_one_) += steps;
   }
+  // The steps run on one thread and on more (summary.json: how the automatic choice went).
+  nlohmann::json steps_by_threads() const { return {{"one", steps_on_one_}, {"all", steps_on_all_}}; }
 
  private:
   Simulation& sim_;
   bool enabled_;
+  long steps_on_one_ = 0, steps_on_all_ = 0;
   ThreadChoice choice_;
   Clock::time_point start_;
 };
@@ -168,6 +179,7 @@ nlohmann::json run_case(Case c, const RunOptions& options) {
   const double wall_s = seconds_since(start);
   outputs.save_series();
   nlohmann::json summary = summary_of(c, sim, wall_s, setup_s, done);
+  summary["steps_by_threads"] = chooser.steps_by_threads();
   save_summary(summary, options.out_dir, options);
   return summary;
 }
