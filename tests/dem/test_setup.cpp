@@ -161,35 +161,38 @@ TEST(NeighborList, RebuildKeepsHistory) {
   EXPECT_FALSE(list.touching(1));
 }
 
+// A packed bed of 2548 beads (14 x 14 x 13, touching) in a closed box, stirred with random velocities of
+// up to 0.3 m/s: contacts form, break and slide.
+SimulationSetup stirred_bed() {
+  SimulationSetup s;
+  lsd(s.contact).kn_N_per_m = 1e4;
+  lsd(s.contact).kt_N_per_m = 2.0 / 7.0 * 1e4;
+  lsd(s.contact).mu = 0.3;
+  s.restitution = make_restitution(RestitutionSpec::constant(0.7), {"default"});
+  const double r = 0.002, a = 2 * r;
+  s.walls = box_walls({0, 0, 0}, {14 * a, 14 * a, 0.2}, 0, false);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-0.3, 0.3);
+  for (int k = 0; k < 13; ++k)
+    for (int j = 0; j < 14; ++j)
+      for (int i = 0; i < 14; ++i) {
+        Particle p;
+        p.position = {(i + 0.5) * a, (j + 0.5) * a, (k + 0.5) * a};
+        p.velocity = {u(rng), u(rng), u(rng)};
+        p.radius_m = r;
+        p.density_kg_m3 = 2500;
+        s.particles.push_back(p);
+      }
+  return s;
+}
+
 // The threaded step (particles and pair rows shared out by cost, forces past a thread's rows through its
 // spill buffer, the fused kick pass) must compute what one thread computes: a dense packed bed of 2548
 // beads, well above the size where threads are used, stirred so that contacts form, break and slide, in
 // a box. Expected: the same contacts and, over 400 steps, positions equal to rounding (summation order is
 // the only difference; 1e-12 m is far below the 1e-6 m a missed or doubled pair force would give).
 TEST(Threads, TwoThreadsComputeWhatOneComputes) {
-  auto setup = [] {
-    SimulationSetup s;
-    lsd(s.contact).kn_N_per_m = 1e4;
-    lsd(s.contact).kt_N_per_m = 2.0 / 7.0 * 1e4;
-    lsd(s.contact).mu = 0.3;
-    s.restitution = make_restitution(RestitutionSpec::constant(0.7), {"default"});
-    const double r = 0.002, a = 2 * r;
-    s.walls = box_walls({0, 0, 0}, {14 * a, 14 * a, 0.2}, 0, false);
-    std::mt19937 rng(5);
-    std::uniform_real_distribution<double> u(-0.3, 0.3);
-    for (int k = 0; k < 13; ++k)
-      for (int j = 0; j < 14; ++j)
-        for (int i = 0; i < 14; ++i) {
-          Particle p;
-          p.position = {(i + 0.5) * a, (j + 0.5) * a, (k + 0.5) * a};
-          p.velocity = {u(rng), u(rng), u(rng)};
-          p.radius_m = r;
-          p.density_kg_m3 = 2500;
-          s.particles.push_back(p);
-        }
-    return s;
-  };
-  SimulationSetup one = setup(), two = setup();
+  SimulationSetup one = stirred_bed(), two = stirred_bed();
   one.threads = 1;
   two.threads = 2;
   Simulation a(one), b(two);
@@ -206,4 +209,44 @@ TEST(Threads, TwoThreadsComputeWhatOneComputes) {
   for (size_t i = 0; i < a.size(); ++i) worst = std::max(worst, norm(a.positions()[i] - b.positions()[i]));
   EXPECT_LT(worst, 1e-12);
   EXPECT_NEAR(a.energies().total(), b.energies().total(), 1e-12 * std::abs(a.energies().total()));
+}
+
+// The step's flags alternate between two sets per thread by the step's number (PairTeam::begin_step):
+// changing the thread count between calls of run, after an odd number of steps, must not let a thread
+// read a set another thread left from an earlier step. Expected: a run switched between 1 and 2 threads
+// after 7, 13, 5, ... steps stops with the error of the 1-thread run at the same step (the bed's top
+// bead shot upwards leaves the domain), and before that keeps the same contacts.
+TEST(Threads, SwitchingThreadCountsKeepsTheStepFlags) {
+  auto setup = [] {
+    SimulationSetup s = stirred_bed();
+    s.domain = {{0, 0, 0}, {0.056, 0.056, 0.06}};
+    s.particles.back().velocity = {0, 0, 5};  // top layer at z = 0.05: leaves after ~1000 steps
+    return s;
+  };
+  SimulationSetup one = setup(), two = setup();
+  one.threads = 1;
+  two.threads = 2;
+  Simulation a(one), b(two);
+  auto error_of = [](Simulation& sim, long steps) -> std::string {
+    try {
+      sim.run(steps);
+    } catch (const cor::Error& e) {
+      return e.what();
+    }
+    return "";
+  };
+  const long chunks[] = {7, 13, 5, 1, 40, 3};
+  std::string error_a, error_b;
+  for (int k = 0; error_a.empty() && error_b.empty() && k < 400; ++k) {
+    const long steps = chunks[k % 6];
+    b.set_active_threads(k % 2 == 0 ? 2 : 1);
+    error_a = error_of(a, steps);
+    error_b = error_of(b, steps);
+    if (error_a.empty() && error_b.empty()) {
+      ASSERT_EQ(a.particle_contacts(), b.particle_contacts()) << "chunk " << k;
+    }
+  }
+  ASSERT_NE(error_a.find("particle 2547 left the domain at step"), std::string::npos) << error_a;
+  EXPECT_EQ(error_a, error_b);
+  EXPECT_EQ(a.steps(), b.steps());
 }
