@@ -65,13 +65,16 @@ class Outputs {
 // ran more than half of its steps on one thread (auto 12.6 s against 10.4 s on 2 threads and 14.5 s on 1:
 // the 2-thread gain of its phases lies around 0.7-0.85, so many probes fell on the wrong side of 0.8),
 // while a loaded machine, where one thread wins, gives 2-thread probes well above 1 (the step's barriers
-// wait for a descheduled partner), which 0.92 still refuses.
+// wait for a descheduled partner), which 0.92 still refuses. The all-threads half is checked every 20
+// steps (was 10): each check ends the team's chunk, which costs a fork and join and an extra pass over
+// the particles (the fused kick is split), a few per cent of 10 steps charged to the all-threads side.
 constexpr double kRequiredGain = 0.92;
+constexpr long kProbeSlice = 20;
 class ThreadChooser {
  public:
   ThreadChooser(Simulation& sim, bool enabled)
       : sim_(sim), enabled_(enabled && sim.max_threads() > 1),
-        choice_(0, sim.max_threads(), {200, 2000, 8000, 10, kRequiredGain}) {}
+        choice_(0, sim.max_threads(), {200, 2000, 8000, kProbeSlice, kRequiredGain}) {}
   // Call before running from the current step on; returns how many steps may run before after().
   long before() {
     if (!enabled_) return std::numeric_limits<long>::max();
