@@ -1,11 +1,11 @@
 // DEM cost against particle count: particle-steps per second of a dense bed at rest under gravity (about
 // six contacts per sphere: a jittered simple-cubic packing of 4 mm glass beads, the peer settle case's
-// material and LSD law, in a box of walls), for N ~ 1e3, 1e4, 1e5 on 1 and 2 threads, and the memory per
+// material and LSD law or Hertz-Mindlin, in a box of walls), for N ~ 1e3, 1e4, 1e5 on 1 and 2 threads, and the memory per
 // particle (the growth of the process's resident set from before the particles were made to after the
 // run, divided by N: everything the engine keeps, the neighbour list and contact histories included).
 // Prints a table; a benchmark, not a test. Measure on an otherwise idle machine.
 //
-//   bench_dem_scaling [STEPS 300] [MAX_N 100000]
+//   bench_dem_scaling [STEPS 300] [MAX_N 100000] [lsd | hertz_mindlin]
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -42,14 +42,24 @@ double cpu_seconds() {
 
 constexpr double kDiameter = 0.004;
 
-SimulationSetup dense_bed(int side) {
+SimulationSetup dense_bed(int side, bool hertz) {
   SimulationSetup s;
-  LsdParameters& c = s.contact.emplace<LsdParameters>();
-  c.kn_N_per_m = 1e4;
-  c.kt_N_per_m = 2.0 / 7.0 * c.kn_N_per_m;
-  c.mu = 0.3;
+  if (hertz) {
+    // Glass (E 63 GPa, nu 0.22, two beads of it), dt from the law's contact time at 1 m/s (t_c / 50).
+    HertzMindlinParameters& c = s.contact.emplace<HertzMindlinParameters>();
+    const double E = 63e9, nu = 0.22, G = E / (2 * (1 + nu));
+    c.effective_modulus_Pa = E / (2 * (1 - nu * nu));
+    c.effective_shear_modulus_Pa = G / (2 * (2 - nu));
+    c.mu = 0.3;
+    c.max_impact_speed_mps = 1.0;
+  } else {
+    LsdParameters& c = s.contact.emplace<LsdParameters>();
+    c.kn_N_per_m = 1e4;
+    c.kt_N_per_m = 2.0 / 7.0 * c.kn_N_per_m;
+    c.mu = 0.3;
+    s.dt_s = 5e-6;
+  }
   s.restitution = make_restitution(RestitutionSpec::constant(0.9), {"default"});
-  s.dt_s = 5e-6;
   s.skin_m = 0.0008;
   // Spacing 0.3% under the diameter (overlaps of 0.6% of the radius, under the 1% start tolerance):
   // every bead touches its six lattice neighbours; a jitter of 0.05% of d breaks the lattice's symmetry.
@@ -79,8 +89,9 @@ SimulationSetup dense_bed(int side) {
 int main(int argc, char** argv) {
   const long steps = argc > 1 ? std::atol(argv[1]) : 300;
   const double max_n = argc > 2 ? std::atof(argv[2]) : 1e5;
-  if (steps <= 0 || !(max_n >= 1)) {
-    std::fprintf(stderr, "usage: %s [STEPS > 0] [MAX_N >= 1]\n", argv[0]);
+  const std::string law = argc > 3 ? argv[3] : "lsd";
+  if (steps <= 0 || !(max_n >= 1) || (law != "lsd" && law != "hertz_mindlin")) {
+    std::fprintf(stderr, "usage: %s [STEPS > 0] [MAX_N >= 1] [lsd | hertz_mindlin]\n", argv[0]);
     return 2;
   }
   auto load = [] {
@@ -89,8 +100,9 @@ int main(int argc, char** argv) {
     in >> one;
     return one;
   };
-  std::printf("dense bed of 4 mm beads (LSD, e 0.9, mu 0.3, dt 5e-6 s), %ld timed steps; load average %s at start\n",
-              steps, load().c_str());
+  std::printf("dense bed of 4 mm beads (%s, e 0.9, mu 0.3), %ld timed steps; load average %s at start\n",
+              law == "lsd" ? "LSD k_n 1e4 N/m, dt 5e-6 s" : "Hertz-Mindlin glass, dt t_c/50 at 1 m/s", steps,
+              load().c_str());
   std::printf("%10s %8s %10s %9s %12s %16s %16s %15s\n", "particles", "threads", "contacts", "wall_s", "us_per_step",
               "cpu_us_per_step", "particle_steps_s", "bytes_per_part");
   for (const double target : {1e3, 1e4, 1e5}) {
@@ -100,7 +112,7 @@ int main(int argc, char** argv) {
       try {
         malloc_trim(0);  // the previous run's freed memory back to the system, so that rss0 excludes it
         const double rss0 = resident_bytes();
-        SimulationSetup setup = dense_bed(side);
+        SimulationSetup setup = dense_bed(side, law == "hertz_mindlin");
         setup.threads = threads;
         Simulation sim(std::move(setup));
         sim.run(std::max(20L, steps / 5));  // warm-up: the bed takes up its gravity load, the list settles
