@@ -26,21 +26,23 @@ Outcome render_and_track(const SynthPhysics& physics, const SynthCamera& camera,
   return cor::test::render_and_track(physics, camera, options, "robust_" + name);
 }
 
-SynthCamera high_speed() { return cor::test::high_speed_camera(); }
-SynthPhysics bead() { return cor::test::bead_drop(); }
+using cor::test::bead_drop;
+using cor::test::high_speed_camera;
 
-// Every true bounce with a flight after it is measured within the targets.
-void expect_bounces_within_targets(const Outcome& o, double fps, double cor_tolerance, double speed_tolerance) {
+// Every true bounce with a flight after it (of at least `shortest_flight_s`) is measured within the
+// targets, at least `least` of them.
+void expect_bounces_within_targets(const Outcome& o, double fps, double cor_tolerance, double speed_tolerance,
+                                   double shortest_flight_s = 0, int least = 2) {
   int checked = 0;
   for (const auto& t : o.truth.bounces) {
-    if (t.rest_after) continue;
+    if (t.rest_after || 2 * t.v_rebound_mps / 9.81 < shortest_flight_s) continue;
     const Bounce* b = cor::test::matching(o.result, t, fps);
     ASSERT_NE(b, nullptr) << "bounce at " << t.t_s << " s not measured";
     EXPECT_NEAR(b->cor, t.cor_image, cor_tolerance) << "bounce at " << t.t_s;
     EXPECT_NEAR(b->v_impact_mps / t.v_impact_mps, 1.0, speed_tolerance) << "bounce at " << t.t_s;
     ++checked;
   }
-  EXPECT_GE(checked, 2);
+  EXPECT_GE(checked, least);
 }
 }  // namespace
 
@@ -48,11 +50,11 @@ void expect_bounces_within_targets(const Outcome& o, double fps, double cor_tole
 // retracts upward at the release. The track used to follow the retracting chuck (the whole-frame blob
 // it merged with), lose it at the top edge and end there: nothing was measured (exit 1).
 TEST(Robustness, ReleaserHoldingTheBeadFromFrameZeroIsNotFollowedAway) {
-  SynthCamera camera = high_speed();
+  SynthCamera camera = high_speed_camera();
   camera.width = 480;  // the sweep's scene
   camera.height = 400;
   camera.scene.hold_frames = 30;
-  const Outcome o = render_and_track(bead(), camera, "releaser");
+  const Outcome o = render_and_track(bead_drop(), camera, "releaser");
   expect_bounces_within_targets(o, camera.fps, 0.005, 0.005);
   EXPECT_FALSE(o.result.analysis.perspective.applied);
 }
@@ -61,12 +63,12 @@ TEST(Robustness, ReleaserHoldingTheBeadFromFrameZeroIsNotFollowedAway) {
 // far edge, 1.7 radii above where the bead's centre touches. The contact used to be "resolved" from that
 // line (touch and separation where the flights cross it): speeds 5-22% low, COR 0.16 low.
 TEST(Robustness, PlateFarEdgeIsNotTakenForTheTouchLine) {
-  SynthCamera camera = high_speed();
+  SynthCamera camera = high_speed_camera();
   camera.width = 480;  // the sweep's scene, where the far edge is the strongest (a narrower one differs)
   camera.height = 400;
   camera.scene.plate_tilt_deg = 3;
   camera.scene.reflection = 0.15;
-  const Outcome o = render_and_track(bead(), camera, "tilted");
+  const Outcome o = render_and_track(bead_drop(), camera, "tilted");
   expect_bounces_within_targets(o, camera.fps, 0.005, 0.005);
   for (const auto& b : o.result.bounces)
     if (b.measured) { EXPECT_EQ(b.contact_note.rfind("not resolved", 0), 0u) << b.contact_note; }
@@ -75,9 +77,9 @@ TEST(Robustness, PlateFarEdgeIsNotTakenForTheTouchLine) {
 // A camera rolled by 2 degrees: the plate's edge crosses 11 rows, the row found for it is 3 px above
 // the touch at the bead's place, and two contacts used to be "resolved" as lasting 3-4 ms (COR 0.03 low).
 TEST(Robustness, RolledCamerasPlateEdgeIsNotTakenForTheTouchLine) {
-  SynthCamera camera = high_speed();
+  SynthCamera camera = high_speed_camera();
   camera.scene.camera_roll_deg = 2;
-  SynthPhysics physics = bead();
+  SynthPhysics physics = bead_drop();
   physics.min_rebound_mps = 0.15;  // the slow bounces, where the false contact phase was longest
   const Outcome o = render_and_track(physics, camera, "roll");
   // A vertical drop seen rolled by 2 degrees: the image-plane COR is the physical one (truth: cor_image).
@@ -152,27 +154,18 @@ TEST(Robustness, PerspectiveIsCorrectedFromTheApparentSize) {
 // ghost (area down by a third) and 2-9 bogus bounces (COR 0.50, 1.46...) were reported beside the true
 // ones. The reference is rebuilt from the frames in which the track puts the ball elsewhere.
 TEST(Robustness, LargeBallBouncingLowLeavesNoGhostInTheReference) {
-  SynthPhysics physics = bead();
+  SynthPhysics physics = bead_drop();
   physics.diameter_m = 0.012;
   physics.drop_height_m = 0.05;
   physics.min_rebound_mps = 0.05;
-  SynthCamera camera = high_speed();
+  SynthCamera camera = high_speed_camera();
   camera.mm_per_px = 0.2;
   camera.width = 450;
   camera.height = 500;
   const Outcome o = render_and_track(physics, camera, "large");
-  // The bounces whose rebound flies for 40 ms (80 frames) or more are measured within the targets; the
-  // last ones, a few frames each, need not be.
-  int checked = 0;
-  for (const auto& t : o.truth.bounces) {
-    if (t.rest_after || 2 * t.v_rebound_mps / 9.81 < 0.04) continue;
-    const Bounce* b = cor::test::matching(o.result, t, camera.fps);
-    ASSERT_NE(b, nullptr) << "bounce at " << t.t_s << " s not measured";
-    EXPECT_NEAR(b->cor, t.cor_image, 0.005) << "bounce at " << t.t_s;
-    EXPECT_NEAR(b->v_impact_mps / t.v_impact_mps, 1.0, 0.005) << "bounce at " << t.t_s;
-    ++checked;
-  }
-  EXPECT_GE(checked, 3);
+  // The bounces whose rebound flies for 40 ms (80 frames) or more; the last ones, a few frames each, need
+  // not be measured.
+  expect_bounces_within_targets(o, camera.fps, 0.005, 0.005, 0.04, 3);
   // Every measured bounce is a true one.
   for (const auto& b : o.result.bounces) {
     if (!b.measured) continue;

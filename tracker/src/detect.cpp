@@ -414,8 +414,8 @@ cv::Mat scaled_absdiff(const cv::Mat& frame, const cv::Mat& background, const cv
 }
 }  // namespace
 
-cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region) const {
-  const auto scale = static_cast<float>(grey_units(frame) / light_gain(frame, region));
+cv::Mat Detector::difference(const cv::Mat& frame, const cv::Rect& region, double frame_scale) const {
+  const auto scale = static_cast<float>(frame_scale);
   const auto reference_scale = static_cast<float>(grey_units(background_));
   return with_pixel_types(frame, background_, [&](auto pixel, auto reference) {
     return scaled_absdiff<decltype(pixel), decltype(reference)>(frame, background_, region, scale, reference_scale);
@@ -483,7 +483,7 @@ bool Detector::nothing_to_find(const cv::Mat& frame, const cv::Rect& region) con
   // blob has at least min_area_px pixels above it: with fewer pixels above the lower bound that needs
   // no Otsu level (the same samples, the same arithmetic), it finds nothing. A blank frame is settled
   // so in one pass over its pixels, with no image made.
-  const auto scale = static_cast<float>(grey_units(frame) / light_gain(frame, region));
+  const auto scale = static_cast<float>(frame_scale(frame, region));
   const auto reference_scale = static_cast<float>(grey_units(background_));
   return with_pixel_types(frame, background_, [&](auto pixel, auto reference) {
     using Pixel = decltype(pixel);
@@ -530,7 +530,7 @@ std::optional<Detector::CoarseHit> Detector::coarse_search(const cv::Mat& frame,
   const int bx = (searched.x + kCoarse - 1) / kCoarse, by = (searched.y + kCoarse - 1) / kCoarse;
   const cv::Rect blocks(bx, by, (searched.x + searched.width) / kCoarse - bx, (searched.y + searched.height) / kCoarse - by);
   const cv::Rect region(blocks.x * kCoarse, blocks.y * kCoarse, blocks.width * kCoarse, blocks.height * kCoarse);
-  const auto scale = static_cast<float>(grey_units(frame) / light_gain(frame, region));
+  const auto scale = static_cast<float>(frame_scale(frame, region));
   cv::Mat diff = block_means_of(frame, region, kCoarse, scale);
   cv::absdiff(diff, background_coarse_(blocks), diff);
   const Components components = label_components(diff > threshold_for(diff), false);
@@ -583,12 +583,13 @@ Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& 
     }
   }
   cv::Mat diff, binary;
+  const double scale = thesis ? 1.0 : frame_scale(frame, region);  // computed once: the difference and the levels
   if (thesis) {
     binary = binary_thesis(frame, region);
     diff = cv::Mat();
     binary.convertTo(diff, CV_32F, 1.0 / 255);
   } else {
-    diff = difference(frame, region);
+    diff = difference(frame, region, scale);
     d.threshold = threshold_for(diff);
     binary = diff > d.threshold;
   }
@@ -639,7 +640,7 @@ Detection Detector::detect(const cv::Mat& frame, const std::optional<cv::Rect>& 
   d.found = true;
   auto levels = [&](const cv::Rect& outer, cv::Mat& frame_levels, cv::Mat& reference_levels) {
     const cv::Rect in_image(outer.x + region.x, outer.y + region.y, outer.width, outer.height);
-    frame(in_image).convertTo(frame_levels, CV_32F, grey_units(frame) / light_gain(frame, region));
+    frame(in_image).convertTo(frame_levels, CV_32F, scale);
     background_(in_image).convertTo(reference_levels, CV_32F, grey_units(background_));
   };
   refine(*best, diff, region, thesis, levels, d);

@@ -116,7 +116,12 @@ class Detector {
   // Grey levels (8-bit units) per pixel value: 1 for float frames, 255 / full scale for raw ones.
   double grey_units(const cv::Mat& frame) const { return frame.depth() == CV_32F ? 1.0 : to_grey_units_; }
   double light_gain(const cv::Mat& frame, const cv::Rect& region) const;
-  cv::Mat difference(const cv::Mat& frame, const cv::Rect& region) const;
+  // The frame's pixel values to grey levels with its light gain removed (grey_units / light_gain).
+  double frame_scale(const cv::Mat& frame, const cv::Rect& region) const {
+    return grey_units(frame) / light_gain(frame, region);
+  }
+  // |frame * frame_scale - reference| over `region`, in grey levels.
+  cv::Mat difference(const cv::Mat& frame, const cv::Rect& region, double frame_scale) const;
   double threshold_for(const cv::Mat& diff) const;
   // Whether a full-resolution search of `region` (no window) provably finds no blob, from one pass.
   bool nothing_to_find(const cv::Mat& frame, const cv::Rect& region) const;
