@@ -201,3 +201,41 @@ TEST(GroundTruth, ContactPhaseResolvedAtFiftyThousandFramesPerSecond) {
   EXPECT_NEAR(b->v_rebound_mps / t.v_rebound_mps, 1.0, 0.001);
   EXPECT_LE(std::abs(b->cor - t.cor), 3 * b->cor_std + 1e-4);
 }
+
+// A contact that lasts two frames (1 ms at 2000 fps: a soft particle or plate): the flights meet
+// 0.07-0.3 mm beyond the row where the centre touches, 0.25-0.5 ms inside the contact, and taking the
+// speeds there put the COR 0.003-0.013 high and the impact speed 0.6-3% high, rising as the bounces
+// slow. The speeds are now those where the flights cross the touch row (plate line - radius), once the
+// frames between the crossings are seen off the flights. Reference: the render's truth (a linear
+// spring-dashpot contact of 1 ms, e = 0.8); the only hint is the diameter, as in the acceptance checks.
+TEST(GroundTruth, ContactOfTwoFramesIsMeasuredAtTheTouchRow) {
+  Scenario s;
+  s.physics.diameter_m = 0.003;
+  s.physics.drop_height_m = 0.025;
+  s.physics.cor = CorLaw::parse("0.8");
+  s.physics.contact_duration_s = 1e-3;
+  s.camera.fps = 2000;
+  s.camera.width = 160;
+  s.camera.height = 400;
+  s.camera.mm_per_px = 0.1;
+  s.camera.plate_rows = 60;
+  s.camera.noise_sigma = 3;
+  s.camera.format = "bmp";
+  s.camera.frames = 1000;
+  s.options.fps = s.camera.fps;
+  s.options.diameter_mm = 3.0;
+  const Outcome o = run(s, "contact2frames");
+  ASSERT_GE(o.truth.bounces.size(), 6u);
+  for (size_t i = 0; i < 6; ++i) {
+    const auto& t = o.truth.bounces[i];
+    const Bounce* b = matching(o.result, t, s.camera.fps);
+    ASSERT_NE(b, nullptr) << "bounce " << i + 1;
+    EXPECT_NEAR(b->cor, t.cor, 0.005) << "bounce " << i + 1;  // issue 12's targets
+    EXPECT_NEAR(b->v_impact_mps / t.v_impact_mps, 1.0, 0.005) << "bounce " << i + 1;
+    EXPECT_LE(std::abs(b->cor - t.cor), 3 * b->cor_std + 1e-4) << "bounce " << i + 1;
+    // From the fits' crossings of the touch row: a tenth of the duration covers the touch row's
+    // uncertainty (0.4 px, 0.06 ms at the slowest of these bounces).
+    EXPECT_NEAR(b->contact_duration_s, t.contact_duration_s, 0.1 * t.contact_duration_s) << "bounce " << i + 1;
+    EXPECT_TRUE(std::isnan(b->max_approach_m)) << "bounce " << i + 1 << ": two frames cannot give the approach";
+  }
+}

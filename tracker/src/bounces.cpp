@@ -234,24 +234,19 @@ double centre_of_cut_disc(double centroid, double r, double line) {
 // meet deeper than the centre goes: 12% of the radius for a 0.5 ms contact of a 1.2 mm bead at 0.94 m/s).
 constexpr double kMostApproach = 0.15;
 constexpr double kMostMeetingDepth = 0.25;
+// The touch row's standard error, px: the plate line is a whole row (1/sqrt(12) of a pixel), the radius
+// is the blob's, which the lighting biases by about a percent.
+constexpr double kPlateRowStd = 0.29;
+constexpr double kRadiusRelativeStd = 0.01;
 
-// The contact phase, where the frames resolve it. The centre touches at y_touch = plate line - radius
-// (the free flights' median diameter); the falling flight's fit reaches that row at t1, the rising one
-// leaves it at t2: the duration is t2 - t1. The frames between show the centre below y_touch (their
-// blobs are cut at the plate line: the centre is recovered from the cut disc's centroid): the deepest is
-// the largest approach; the curvature of a parabola through the middle half of the contact is the peak
-// deceleration (exact for a contact that is a parabola in time, 5-10% low for a half-sine). The speeds
-// and the COR are then taken at t1 and t2.
-void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vector<Detection>& dets,
-                     double last_before, double first_after, const AnalysisOptions& options,
-                     std::optional<double> diameter_px) {
-  const std::string unresolved = "not resolved: ";
-  if (!options.plate_y_px || !diameter_px) {
-    b.contact_note = unresolved + "no plate line (the touch height needs it); the contact lasted less than contact_gap_s";
-    return;
-  }
-  const double r = *diameter_px / 2, y_touch = *options.plate_y_px - r;
-  // Where the fits cross y_touch (image y down: falling before t_c, rising after).
+// Where the bounce fit's flights cross the touch row y_touch (image y down): the falling flight at
+// t_c + tau1 (tau1 <= 0), the rising one at t_c + tau2 (tau2 >= 0); nothing when one never reaches it.
+struct TouchCrossings {
+  double tau1 = 0, tau2 = 0;
+  double v_touch = 0, v_separation = 0;  // the fits' speeds there
+};
+
+std::optional<TouchCrossings> touch_crossings(const BounceFit& fit, double y_touch) {
   auto crossing = [&](double v, double a, bool falling) -> std::optional<double> {
     // falling: y_c + v tau + a tau^2/2 = y_touch, tau < 0; rising: y_c - v tau + a tau^2/2 = y_touch, tau > 0.
     const double d = y_touch - fit.y_c, s = falling ? v : -v;
@@ -259,16 +254,86 @@ void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vect
     const double disc = s * s + 2 * a * d;
     if (disc < 0) return std::nullopt;
     const double r1 = (-s + std::sqrt(disc)) / a, r2 = (-s - std::sqrt(disc)) / a;
-    const double pick = falling ? std::max(std::min(r1, 0.0), std::min(r2, 0.0)) : std::min(std::max(r1, 0.0), std::max(r2, 0.0));
-    return pick;
+    return falling ? std::max(std::min(r1, 0.0), std::min(r2, 0.0)) : std::min(std::max(r1, 0.0), std::max(r2, 0.0));
   };
   const auto tau1 = crossing(fit.v_in, fit.a_in, true), tau2 = crossing(fit.v_out, fit.a_out, false);
-  const double frame = dets.size() > 1 ? (dets.back().t_s - dets.front().t_s) / static_cast<double>(dets.size() - 1) : 0.0;
-  if (!tau1 || !tau2 || !(fit.y_c > y_touch) || !(*tau2 - *tau1 >= 2 * frame)) {
-    b.contact_note = unresolved + "the flights meet within two frames of the touch height; the contact lasted less than contact_gap_s";
+  if (!tau1 || !tau2) return std::nullopt;
+  TouchCrossings c{*tau1, *tau2, fit.v_in + fit.a_in * *tau1, fit.v_out - fit.a_out * *tau2};
+  if (!(c.v_touch > 0 && c.v_separation > 0)) return std::nullopt;
+  return c;
+}
+
+// The speeds at the touch and at the separation, not where the flights' extrapolations meet (inside the
+// contact, where gravity has added to the falling speed and taken from the rising one). Their errors are
+// the fit's and the touch row's: moved by its standard error, the crossings move the speeds by a/v each.
+void take_speeds_at_touch(BounceMeasurement& b, const BounceFit& fit, const TouchCrossings& c, double y_touch,
+                          double y_touch_std) {
+  b.v_impact_px_s = c.v_touch;
+  b.v_rebound_px_s = c.v_separation;
+  b.cor = c.v_separation / c.v_touch;
+  const auto lower = touch_crossings(fit, y_touch - y_touch_std), upper = touch_crossings(fit, y_touch + y_touch_std);
+  if (!lower || !upper) return;
+  const double dv_in = 0.5 * std::abs(upper->v_touch - lower->v_touch);
+  const double dv_out = 0.5 * std::abs(upper->v_separation - lower->v_separation);
+  const double dcor = 0.5 * std::abs(upper->v_separation / upper->v_touch - lower->v_separation / lower->v_touch);
+  b.v_impact_std_px_s = std::hypot(b.v_impact_std_px_s, dv_in);
+  b.v_rebound_std_px_s = std::hypot(b.v_rebound_std_px_s, dv_out);
+  b.cor_std = std::hypot(b.cor_std, dcor);
+}
+
+// The fitted flight at time t: the falling one before the contact instant, the rising one after it.
+double flight_row(const BounceFit& fit, double t) {
+  const double tau = t - fit.t_c;
+  return tau < 0 ? fit.y_c + fit.v_in * tau + 0.5 * fit.a_in * tau * tau
+                 : fit.y_c - fit.v_out * tau + 0.5 * fit.a_out * tau * tau;
+}
+
+// Whether frames between the crossings show a contact: in one, the plate decelerates the particle, so
+// its centre is above (image y smaller than) the flights' extrapolations there, by up to a third of their
+// meeting depth near the middle (little near the touch and the separation), and never below them. When
+// the touch row is wrong (too high: the edge of a plate seen by a rolled camera) and the contact
+// instantaneous, the frames there are still on the flights.
+// `seen_elsewhere`: another bounce showed its contact; then frames not below the flights suffice.
+bool frames_leave_the_flights(const std::vector<std::pair<double, double>>& inside, const BounceFit& fit,
+                              bool seen_elsewhere) {
+  const double noise = std::max(0.1, fit.sigma_px);  // px: a floor for perfect renders
+  double most_above = 0, most_below = 0;
+  for (const auto& [t, c] : inside) {
+    const double above = flight_row(fit, t) - c;
+    most_above = std::max(most_above, above), most_below = std::max(most_below, -above);
+  }
+  return (seen_elsewhere || most_above > 3 * noise) && most_below < 3 * noise;
+}
+
+// The contact phase, where the frames resolve it. The centre touches at y_touch = plate line - radius
+// (the free flights' median diameter); the falling flight's fit reaches that row at t1, the rising one
+// leaves it at t2: the duration is t2 - t1. The frames between show the centre below y_touch (their
+// blobs are cut at the plate line: the centre is recovered from the cut disc's centroid): the deepest is
+// the largest approach; the curvature of a parabola through the middle half of the contact is the peak
+// deceleration (exact for a contact that is a parabola in time, 5-10% low for a half-sine). The speeds
+// and the COR are then taken at t1 and t2. With fewer than five frames in the contact (a 1 ms contact at
+// 2000 fps: two) the duration and the speeds at t1 and t2 are still measured when those frames are off
+// the flights; the approach and the deceleration are not.
+void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vector<Detection>& dets,
+                     double last_before, double first_after, const AnalysisOptions& options,
+                     std::optional<double> diameter_px, bool contacts_seen_elsewhere) {
+  const std::string unresolved = "not resolved: ";
+  if (!options.plate_y_px || !diameter_px) {
+    b.contact_note = unresolved + "no plate line (the touch height needs it); the contact lasted less than contact_gap_s";
     return;
   }
-  const double t1 = fit.t_c + *tau1, t2 = fit.t_c + *tau2;
+  const double r = *diameter_px / 2, y_touch = *options.plate_y_px - r;
+  const double y_touch_std = std::hypot(kPlateRowStd, kRadiusRelativeStd * r);
+  const auto crossings = touch_crossings(fit, y_touch);
+  const double depth = fit.y_c - y_touch;  // of the flights' meeting beyond the touch row
+  // Once another bounce of the recording showed its contact, this one lasts too (the same particle and
+  // plate): the flights meeting beyond the touch row is then the contact, however shallow (slow bounces).
+  const double least_depth = contacts_seen_elsewhere ? 0.0 : 3 * std::hypot(fit.y_c_std, y_touch_std);
+  if (!crossings || !(depth > least_depth)) {
+    b.contact_note = unresolved + "the flights meet within the touch row's uncertainty; the contact lasted less than contact_gap_s";
+    return;
+  }
+  const double t1 = fit.t_c + crossings->tau1, t2 = fit.t_c + crossings->tau2;
   std::vector<std::pair<double, double>> inside;  // (t, centre row) of the frames in contact
   for (const auto& d : dets)
     if (d.found && (d.flags & (kInconsistent | kUnreadable | kSecondParticle)) == 0 && d.t_s > std::max(t1, last_before) &&
@@ -276,32 +341,31 @@ void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vect
       const double c = centre_of_cut_disc(d.y_px, r, *options.plate_y_px);
       if (std::isfinite(c)) inside.emplace_back(d.t_s, c);
     }
-  if (inside.size() < 5) {
-    b.contact_note = unresolved + std::to_string(inside.size()) + " frames in the contact (5 needed); the contact lasted less than contact_gap_s";
-    return;
-  }
   // A real contact compresses the particle and the plate by a few percent of its radius at most (a glass
   // bead by ~1%, a rubber ball at a few m/s by several): a centre reaching far beyond the touch row means
   // the line is not where the particle touches (the far edge of a plate seen from above, the edge of a
   // plate seen by a rolled camera), and the contact is not resolved from it.
   double deepest_centre = -1e300;
   for (const auto& [t, c] : inside) deepest_centre = std::max(deepest_centre, c - y_touch);
-  if (deepest_centre > kMostApproach * r || fit.y_c - y_touch > kMostMeetingDepth * r) {
+  if (deepest_centre > kMostApproach * r || depth > kMostMeetingDepth * r) {
     b.contact_note = unresolved + "the centre goes " + format_sig(deepest_centre, 3) + " px and the flights meet " +
-                     format_sig(fit.y_c - y_touch, 3) + " px beyond the plate line's touch row (a radius is " +
+                     format_sig(depth, 3) + " px beyond the plate line's touch row (a radius is " +
                      format_sig(r, 3) + " px): the line is not where the particle touches; the contact lasted "
                      "less than contact_gap_s";
     return;
   }
+  if (inside.size() < 5 && !frames_leave_the_flights(inside, fit, contacts_seen_elsewhere)) {
+    b.contact_note = unresolved + std::to_string(inside.size()) +
+                     " frames between the flights' crossings of the touch row, on the flights (no contact seen in "
+                     "them); the contact lasted less than contact_gap_s";
+    return;
+  }
   b.contact_duration_s = t2 - t1;
-  // The speeds at the touch and at the separation, not where the flights' extrapolations meet (inside
-  // the contact, where gravity has added to the falling speed and taken from the rising one): the fits'
-  // derivatives at t1 and t2. Their errors are the fit's (t1, t2 move them by a_in dt, negligible).
-  const double v_touch = fit.v_in + fit.a_in * *tau1, v_separation = fit.v_out - fit.a_out * *tau2;
-  if (v_touch > 0 && v_separation > 0) {
-    b.v_impact_px_s = v_touch;
-    b.v_rebound_px_s = v_separation;
-    b.cor = v_separation / v_touch;
+  take_speeds_at_touch(b, fit, *crossings, y_touch, y_touch_std);
+  if (inside.size() < 5) {
+    b.contact_note = "resolved from the flights' crossings of the touch row: " + std::to_string(inside.size()) +
+                     " frames in the contact (5 needed for the approach and the deceleration)";
+    return;
   }
   b.max_approach_px = deepest_centre;
   // Curvature over the middle half: least squares of c = p0 + p1 u + p2 u^2, u = t - t_mid.
@@ -319,7 +383,8 @@ void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vect
 }
 
 BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_seg, const std::vector<Detection>& dets,
-                                  size_t lowest_index, const AnalysisOptions& options, std::optional<double> diameter_px) {
+                                  size_t lowest_index, const AnalysisOptions& options, std::optional<double> diameter_px,
+                                  bool contacts_seen_elsewhere) {
   const Detection& lowest = dets[lowest_index];
   BounceMeasurement b;
   b.t_impact_s = lowest.t_s;
@@ -368,7 +433,7 @@ BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_se
   b.cor = fit->cor;
   b.cor_std = fit->cor_std;
   b.measured = true;
-  resolve_contact(b, *fit, dets, last_before, first_after, options, diameter_px);
+  resolve_contact(b, *fit, dets, last_before, first_after, options, diameter_px, contacts_seen_elsewhere);
   if (b.accel_shared) add_flag(b.flags, "few_frames_shared_accel");
   if (fit->misfit_factor > 1.5) add_flag(b.flags, "correlated_residuals_errors_x" + format_sig(fit->misfit_factor, 2));
   if (options.plate_y_px && fit->y_c > *options.plate_y_px + 1) add_flag(b.flags, "contact_below_plate_line");
@@ -565,14 +630,22 @@ TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const Analys
   for (auto& d : dets)
     if (d.found && (d.flags & kTouchesPlate) && d.phase == Phase::flight) d.flags |= kInContact, d.phase = Phase::contact;
 
-  for (size_t j = 0; j < contacts.size(); ++j) {
-    BounceMeasurement b = measure_contact(result.segments[j], result.segments[j + 1], dets, contacts[j], options, result.diameter_px);
+  auto measure = [&](size_t j, bool contacts_seen_elsewhere) {
+    BounceMeasurement b = measure_contact(result.segments[j], result.segments[j + 1], dets, contacts[j], options,
+                                          result.diameter_px, contacts_seen_elsewhere);
     b.index = static_cast<int>(j + 1);
     b.segment_before = static_cast<int>(j);
     b.segment_after = static_cast<int>(j + 1);
+    return b;
+  };
+  for (size_t j = 0; j < contacts.size(); ++j) result.bounces.push_back(measure(j, false));
+  const bool contacts_seen = std::any_of(result.bounces.begin(), result.bounces.end(),
+                                         [](const BounceMeasurement& b) { return std::isfinite(b.contact_duration_s); });
+  if (contacts_seen)
+    for (size_t j = 0; j < contacts.size(); ++j)
+      if (result.bounces[j].measured && !std::isfinite(result.bounces[j].contact_duration_s)) result.bounces[j] = measure(j, true);
+  for (const auto& b : result.bounces)
     if (b.measured && !result.contact_y_px) result.contact_y_px = b.contact_y_px;
-    result.bounces.push_back(b);
-  }
   reject_poor_fits(result.bounces);
   reject_impossible_cors(result.bounces);
   refine_release(dets, result);
