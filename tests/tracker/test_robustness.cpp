@@ -74,6 +74,26 @@ TEST(Robustness, PlateFarEdgeIsNotTakenForTheTouchLine) {
     if (b.measured) { EXPECT_EQ(b.contact_note.rfind("not resolved", 0), 0u) << b.contact_note; }
 }
 
+// The same plate with the bead bouncing on until its rebounds are slow (0.12 m/s, 0.7 mm high): the
+// detection stops at the plate line, which is the far edge, so from the fifth bounce on (rising less than
+// 1.7 radii above it) the bead never showed whole: every frame touched the "plate", no flight was fitted
+// and those bounces were lost (4 of 6 measured). Now the flights meeting with the centre below that line
+// send the frames through again with the line a radius below the deepest meeting. Reference: the render's
+// truth; issue 12's targets.
+TEST(Robustness, SlowBouncesOnAPlateSeenFromAboveAreMeasured) {
+  SynthCamera camera = high_speed_camera();
+  camera.width = 480;
+  camera.height = 400;
+  camera.scene.plate_tilt_deg = 3;
+  camera.scene.reflection = 0.15;
+  SynthPhysics physics = bead_drop();
+  physics.min_rebound_mps = 0.12;
+  const Outcome o = render_and_track(physics, camera, "tilted_slow");
+  expect_bounces_within_targets(o, camera.fps, 0.005, 0.005, 0, 6);
+  ASSERT_TRUE(o.result.plate_y_px.has_value());
+  EXPECT_GT(*o.result.plate_y_px, 288 + 15) << "the far edge (row 288) is still taken for the touch line";
+}
+
 // A camera rolled by 2 degrees: the plate's edge crosses 11 rows, the row found for it is 3 px above
 // the touch at the bead's place, and two contacts used to be "resolved" as lasting 3-4 ms (COR 0.03 low).
 TEST(Robustness, RolledCamerasPlateEdgeIsNotTakenForTheTouchLine) {

@@ -611,7 +611,8 @@ TrackResult track(FrameSource& whole_source, const TrackOptions& options) {
   return r;
 }
 
-TrackResult track(const FrameSource& whole_source, const TrackOptions& options) {
+namespace {
+TrackResult track_against_plate_line(const FrameSource& whole_source, const TrackOptions& options) {
   std::unique_ptr<FrameSource> range;
   if (options.frames) range = frame_range(whole_source, nullptr, options.frames->first, options.frames->second);
   const FrameSource& source = range ? *range : whole_source;
@@ -633,6 +634,7 @@ TrackResult track(const FrameSource& whole_source, const TrackOptions& options) 
 
   Detector detector(build_background(source, options, r.warnings), options.detect, source.full_scale());
   r.plate_y_px = detector.plate_y();
+  r.image_size = detector.background().size();
   if (!r.plate_y_px) r.warnings.push_back("no plate edge found in the reference frame: nothing masked");
 
   TrackedFrames tracked = track_frames(source, detector, options, r.fps);
@@ -683,6 +685,47 @@ TrackResult track(const FrameSource& whole_source, const TrackOptions& options) 
   for (const auto& m : measured) r.bounces.push_back(to_si(m, r.scale.used_mm_per_px));
   r.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   return r;
+}
+
+// The row where the particle touches, when the plate line found is not it: a plate seen from above shows
+// its far edge as the strongest horizontal edge, above where the particle touches its top surface. The
+// detection stops at the plate line, so the particle's lower part is cut off there, and the lowest
+// bounces, which never rise clear of it, are lost. The sign: the flights meet with the particle's centre
+// beyond the line (impossible on the plate's surface). The touch row is then taken a radius below the
+// deepest such meeting (the bounces differ in depth), and a little more for the fits' scatter.
+std::optional<double> touch_row_below_plate_line(const TrackResult& r, const TrackOptions& options) {
+  if (options.detect.plate_y_px || !r.plate_y_px || !r.analysis.diameter_px) return std::nullopt;
+  size_t measured = 0, beyond = 0;
+  double deepest = -1e300;
+  for (const auto& b : r.analysis.bounces) {
+    if (!b.measured) continue;
+    ++measured;
+    if (b.contact_y_px > *r.plate_y_px + 1) ++beyond, deepest = std::max(deepest, b.contact_y_px);
+  }
+  if (measured == 0 || beyond * 2 < measured) return std::nullopt;
+  const double row = std::ceil(deepest + 0.5 * *r.analysis.diameter_px + 2);
+  if (!(row < r.image_size.height)) return std::nullopt;
+  return row;
+}
+}  // namespace
+
+TrackResult track(const FrameSource& source, const TrackOptions& options) {
+  TrackResult r = track_against_plate_line(source, options);
+  const auto touch_row = touch_row_below_plate_line(r, options);
+  if (!touch_row) return r;
+  TrackOptions below = options;
+  below.detect.plate_y_px = *touch_row;
+  TrackResult t = track_against_plate_line(source, below);
+  const std::string seen = "the flights meet with the particle's centre below the plate line found (row " +
+                           format_sig(*r.plate_y_px, 5) + ": the far edge of a plate seen from above?)";
+  if (plausible_bounces(t) <= plausible_bounces(r)) {
+    r.warnings.insert(r.warnings.begin(), seen + "; tracked again with the plate line at row " +
+                      format_sig(*touch_row, 5) + ", where they touch, it measured no more bounces: kept as found");
+    return r;
+  }
+  t.warnings.insert(t.warnings.begin(), seen + ": tracked again with the plate line at row " +
+                    format_sig(*touch_row, 5) + ", where they touch");
+  return t;
 }
 
 }  // namespace cor::tracker

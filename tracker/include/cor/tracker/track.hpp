@@ -95,6 +95,7 @@ struct TrackResult {
   std::vector<Bounce> bounces;
   ScaleEstimate scale;
   std::optional<double> plate_y_px;
+  cv::Size image_size;  // of the frames as tracked (turned, when they were)
   std::vector<std::string> warnings;
   nlohmann::json settings;
   double wall_s = 0;
