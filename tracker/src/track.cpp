@@ -707,6 +707,19 @@ std::optional<double> touch_row_below_plate_line(const TrackResult& r, const Tra
   if (!(row < r.image_size.height)) return std::nullopt;
   return row;
 }
+
+// The first bounce that a second tracking measured more than three of their combined standard errors
+// away from the first (the same frames: the two should agree far better than that), when any did.
+std::optional<double> bounce_moved_beyond_its_errors(const TrackResult& first, const TrackResult& second) {
+  for (const Bounce& a : first.bounces) {
+    if (!a.measured) continue;
+    for (const Bounce& b : second.bounces)
+      if (b.measured && std::abs(b.t_impact_s - a.t_impact_s) < 1 / first.fps &&
+          std::abs(b.cor - a.cor) > 3 * std::hypot(a.cor_std, b.cor_std))
+        return a.t_impact_s;
+  }
+  return std::nullopt;
+}
 }  // namespace
 
 TrackResult track(const FrameSource& source, const TrackOptions& options) {
@@ -718,9 +731,15 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
   TrackResult t = track_against_plate_line(source, below);
   const std::string seen = "the flights meet with the particle's centre below the plate line found (row " +
                            format_sig(*r.plate_y_px, 5) + ": the far edge of a plate seen from above?)";
+  const std::string again = "; tracked again with the plate line at row " + format_sig(*touch_row, 5) + ", where they touch, ";
   if (plausible_bounces(t) <= plausible_bounces(r)) {
-    r.warnings.insert(r.warnings.begin(), seen + "; tracked again with the plate line at row " +
-                      format_sig(*touch_row, 5) + ", where they touch, it measured no more bounces: kept as found");
+    r.warnings.insert(r.warnings.begin(), seen + again + "it measured no more bounces: kept as found");
+    return r;
+  }
+  if (const auto moved = bounce_moved_beyond_its_errors(r, t)) {
+    r.warnings.insert(r.warnings.begin(), seen + again + "it measured more bounces, but the bounce at " +
+                      format_sig(*moved, 4) + " s moved beyond its errors (the plate's top surface, a shadow or a "
+                      "reflection on it, merged with the particle): kept as found");
     return r;
   }
   t.warnings.insert(t.warnings.begin(), seen + ": tracked again with the plate line at row " +
