@@ -348,7 +348,8 @@ void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vect
   double deepest_centre = -1e300;
   for (const auto& [t, c] : inside) deepest_centre = std::max(deepest_centre, c - y_touch);
   if (deepest_centre > kMostApproach * r || depth > kMostMeetingDepth * r) {
-    b.contact_note = unresolved + "the centre goes " + format_sig(deepest_centre, 3) + " px and the flights meet " +
+    const std::string centre = inside.empty() ? "" : "the centre goes " + format_sig(deepest_centre, 3) + " px and ";
+    b.contact_note = unresolved + centre + "the flights meet " +
                      format_sig(depth, 3) + " px beyond the plate line's touch row (a radius is " +
                      format_sig(r, 3) + " px): the line is not where the particle touches; the contact lasted "
                      "less than contact_gap_s";

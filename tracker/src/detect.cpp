@@ -215,6 +215,9 @@ void refine(const Blob& blob, const cv::Mat& diff, const cv::Rect& region, bool 
   d.area_px = blob.area;
   d.circularity = blob.circularity;
   d.bottom_px = region.y + blob.box.y + blob.box.height;
+  const double left = region.x + blob.box.x, right = left + blob.box.width, top = region.y + blob.box.y;
+  d.reach_x_px = std::max(d.x_px - left, right - d.x_px);
+  d.reach_y_px = std::max(d.y_px - top, d.bottom_px - d.y_px);
 }
 }  // namespace
 

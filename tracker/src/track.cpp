@@ -149,8 +149,11 @@ struct WindowPredictor {
       margin += 2 * last->diameter_px;
     }
     cv::Point2d centre(last->x_px + vx * dt, last->y_px + vy * dt);
-    double half_w = 0.6 * last->diameter_px + 2 * std::abs(vx) * dt + margin;
-    double half_h = (last->bottom_px - last->y_px) + 2 * std::abs(vy) * dt + margin;
+    // The blob's own reach: the particle's, or with its shadow merged (in grey, a shadow beside the ball
+    // made a blob twice its size, which a window of the ball's size cut in every frame: 286 of 300 frames
+    // were searched whole).
+    double half_w = std::max(0.6 * last->diameter_px, last->reach_x_px + 2) + 2 * std::abs(vx) * dt + margin;
+    double half_h = std::max(last->bottom_px - last->y_px, last->reach_y_px) + 2 * std::abs(vy) * dt + margin;
     cv::Rect box(static_cast<int>(centre.x - half_w), static_cast<int>(centre.y - half_h),
                  static_cast<int>(2 * half_w), static_cast<int>(2 * half_h));
     return std::make_pair(box, centre);

@@ -43,6 +43,9 @@ struct Detection {
   double area_px = 0;          // filled blob area
   double diameter_px = 0;      // from the blob's minor second moment: immune to motion blur
   double bottom_px = 0;        // lowest blob edge (image y of the bottom of its lowest pixel)
+  // How far the blob reaches from its centroid, horizontally and vertically (the farther side): more
+  // than a radius when something merged with the particle (its shadow), which the next window must hold.
+  double reach_x_px = 0, reach_y_px = 0;
   double circularity = 0;
   double threshold = 0;        // grey levels actually used
   unsigned flags = 0;
