@@ -194,3 +194,33 @@ TEST(Robustness, LargeBallBouncingLowLeavesNoGhostInTheReference) {
     EXPECT_TRUE(true_one) << "bogus bounce at " << b.t_impact_s << " s, COR " << b.cor;
   }
 }
+
+// A colour phone scene tracked in grey (the ball's grey contrast beats its colour contrast), where the
+// ball's shadow on the wall merges with it into a blob about twice its size: the next frame's window,
+// sized from the ball alone, cut that blob in every frame, and each frame was searched again whole (286
+// of 300 frames of a 480x854 render). The window now holds the last blob's reach. Reference: a frame
+// needs a whole search only where there is no track to predict from (the first detections, a lost
+// particle): a few per recording; the bounces stay within issue 12's targets.
+TEST(Robustness, ShadowMergedWithTheBallDoesNotForceWholeFrameSearches) {
+  SynthPhysics physics;
+  physics.diameter_m = 0.068;
+  physics.density_kg_m3 = 200;
+  physics.cor = CorLaw::parse("0.75");
+  SynthCamera camera;
+  camera.fps = 30;
+  camera.width = 480;
+  camera.height = 854;
+  camera.mm_per_px = 1.522;
+  camera.exposure_s = 0.002;
+  camera.noise_sigma = 2;
+  camera.plate_rows = 71;
+  camera.frames = 200;
+  camera.start_s = 0;
+  camera.format = "bmp";
+  camera.scene.colour = true;
+  camera.scene.shadow = 0.3;
+  physics.drop_height_m = 0.834;  // released in view
+  const Outcome o = render_and_track(physics, camera, "merged_shadow");
+  EXPECT_LT(o.result.full_frame_searches, 10u);
+  expect_bounces_within_targets(o, camera.fps, 0.005, 0.005, 0.3, 3);  // flights of 9 frames or more
+}
