@@ -221,6 +221,7 @@ TEST(Robustness, ShadowMergedWithTheBallDoesNotForceWholeFrameSearches) {
   camera.scene.shadow = 0.3;
   physics.drop_height_m = 0.834;  // released in view
   const Outcome o = render_and_track(physics, camera, "merged_shadow");
+  ASSERT_EQ(o.result.settings.value("channel", ""), "grey") << "the scene no longer tests a merged grey shadow";
   EXPECT_LT(o.result.full_frame_searches, 10u);
   expect_bounces_within_targets(o, camera.fps, 0.005, 0.005, 0.3, 3);  // flights of 9 frames or more
 }

@@ -250,11 +250,17 @@ std::optional<TouchCrossings> touch_crossings(const BounceFit& fit, double y_tou
   auto crossing = [&](double v, double a, bool falling) -> std::optional<double> {
     // falling: y_c + v tau + a tau^2/2 = y_touch, tau < 0; rising: y_c - v tau + a tau^2/2 = y_touch, tau > 0.
     const double d = y_touch - fit.y_c, s = falling ? v : -v;
-    if (std::abs(a) < 1e-12) return d / s;
+    if (std::abs(a) < 1e-12) {
+      const double root = d / s;
+      return (falling ? root <= 0 : root >= 0) ? std::optional<double>(root) : std::nullopt;
+    }
     const double disc = s * s + 2 * a * d;
     if (disc < 0) return std::nullopt;
-    const double r1 = (-s + std::sqrt(disc)) / a, r2 = (-s - std::sqrt(disc)) / a;
-    return falling ? std::max(std::min(r1, 0.0), std::min(r2, 0.0)) : std::min(std::max(r1, 0.0), std::max(r2, 0.0));
+    // The root of the right sign nearest the meeting (none: the flight never reaches the row there).
+    std::optional<double> best;
+    for (const double root : {(-s + std::sqrt(disc)) / a, (-s - std::sqrt(disc)) / a})
+      if ((falling ? root <= 0 : root >= 0) && (!best || std::abs(root) < std::abs(*best))) best = root;
+    return best;
   };
   const auto tau1 = crossing(fit.v_in, fit.a_in, true), tau2 = crossing(fit.v_out, fit.a_out, false);
   if (!tau1 || !tau2) return std::nullopt;
@@ -271,11 +277,18 @@ void take_speeds_at_touch(BounceMeasurement& b, const BounceFit& fit, const Touc
   b.v_impact_px_s = c.v_touch;
   b.v_rebound_px_s = c.v_separation;
   b.cor = c.v_separation / c.v_touch;
-  const auto lower = touch_crossings(fit, y_touch - y_touch_std), upper = touch_crossings(fit, y_touch + y_touch_std);
-  if (!lower || !upper) return;
-  const double dv_in = 0.5 * std::abs(upper->v_touch - lower->v_touch);
-  const double dv_out = 0.5 * std::abs(upper->v_separation - lower->v_separation);
-  const double dcor = 0.5 * std::abs(upper->v_separation / upper->v_touch - lower->v_separation / lower->v_touch);
+  // Central differences where both shifted rows are crossed, one-sided where only one is (a row moved
+  // down past the flights' meeting is not crossed).
+  auto lower = touch_crossings(fit, y_touch - y_touch_std), upper = touch_crossings(fit, y_touch + y_touch_std);
+  double span = 2;
+  if (!lower || !upper) {
+    if (!lower && !upper) return;
+    (lower ? upper : lower) = c;
+    span = 1;
+  }
+  const double dv_in = std::abs(upper->v_touch - lower->v_touch) / span;
+  const double dv_out = std::abs(upper->v_separation - lower->v_separation) / span;
+  const double dcor = std::abs(upper->v_separation / upper->v_touch - lower->v_separation / lower->v_touch) / span;
   b.v_impact_std_px_s = std::hypot(b.v_impact_std_px_s, dv_in);
   b.v_rebound_std_px_s = std::hypot(b.v_rebound_std_px_s, dv_out);
   b.cor_std = std::hypot(b.cor_std, dcor);
@@ -288,21 +301,24 @@ double flight_row(const BounceFit& fit, double t) {
                  : fit.y_c - fit.v_out * tau + 0.5 * fit.a_out * tau * tau;
 }
 
-// Whether frames between the crossings show a contact: in one, the plate decelerates the particle, so
-// its centre is above (image y smaller than) the flights' extrapolations there, by up to a third of their
-// meeting depth near the middle (little near the touch and the separation), and never below them. When
-// the touch row is wrong (too high: the edge of a plate seen by a rolled camera) and the contact
-// instantaneous, the frames there are still on the flights.
-// `seen_elsewhere`: another bounce showed its contact; then frames not below the flights suffice.
-bool frames_leave_the_flights(const std::vector<std::pair<double, double>>& inside, const BounceFit& fit,
-                              bool seen_elsewhere) {
-  const double noise = std::max(0.1, fit.sigma_px);  // px: a floor for perfect renders
-  double most_above = 0, most_below = 0;
+// How far the frames between the crossings are from the flights' extrapolations, px: in a contact the
+// plate decelerates the particle, so its centre is above (image y smaller than) them, by up to a third
+// of their meeting depth near the middle (little near the touch and the separation), and never below
+// them. When the touch row is wrong (too high: the edge of a plate seen by a rolled camera) and the
+// contact instantaneous, the frames there are still on the flights.
+struct OffTheFlights {
+  double most_above = 0, most_below = 0, noise = 0;
+  bool contact_seen() const { return most_above > 3 * noise && most_below < 3 * noise; }
+};
+
+OffTheFlights off_the_flights(const std::vector<std::pair<double, double>>& inside, const BounceFit& fit) {
+  OffTheFlights off;
+  off.noise = std::max(0.1, fit.sigma_px);  // px: a floor for perfect renders
   for (const auto& [t, c] : inside) {
     const double above = flight_row(fit, t) - c;
-    most_above = std::max(most_above, above), most_below = std::max(most_below, -above);
+    off.most_above = std::max(off.most_above, above), off.most_below = std::max(off.most_below, -above);
   }
-  return (seen_elsewhere || most_above > 3 * noise) && most_below < 3 * noise;
+  return off;
 }
 
 // The contact phase, where the frames resolve it. The centre touches at y_touch = plate line - radius
@@ -316,7 +332,7 @@ bool frames_leave_the_flights(const std::vector<std::pair<double, double>>& insi
 // the flights; the approach and the deceleration are not.
 void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vector<Detection>& dets,
                      double last_before, double first_after, const AnalysisOptions& options,
-                     std::optional<double> diameter_px, bool contacts_seen_elsewhere) {
+                     std::optional<double> diameter_px, std::optional<double> seen_duration_s) {
   const std::string unresolved = "not resolved: ";
   if (!options.plate_y_px || !diameter_px) {
     b.contact_note = unresolved + "no plate line (the touch height needs it); the contact lasted less than contact_gap_s";
@@ -326,9 +342,10 @@ void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vect
   const double y_touch_std = std::hypot(kPlateRowStd, kRadiusRelativeStd * r);
   const auto crossings = touch_crossings(fit, y_touch);
   const double depth = fit.y_c - y_touch;  // of the flights' meeting beyond the touch row
-  // Once another bounce of the recording showed its contact, this one lasts too (the same particle and
-  // plate): the flights meeting beyond the touch row is then the contact, however shallow (slow bounces).
-  const double least_depth = contacts_seen_elsewhere ? 0.0 : 3 * std::hypot(fit.y_c_std, y_touch_std);
+  // Once other bounces of the recording showed their contact (seen_duration_s: its median duration), this
+  // one lasts too (the same particle and plate): the flights meeting beyond the touch row is then the
+  // contact, however shallow (slow bounces), if it lasts about as long.
+  const double least_depth = seen_duration_s ? 0.0 : 3 * std::hypot(fit.y_c_std, y_touch_std);
   if (!crossings || !(depth > least_depth)) {
     b.contact_note = unresolved + "the flights meet within the touch row's uncertainty; the contact lasted less than contact_gap_s";
     return;
@@ -355,7 +372,11 @@ void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vect
                      "less than contact_gap_s";
     return;
   }
-  if (inside.size() < 5 && !frames_leave_the_flights(inside, fit, contacts_seen_elsewhere)) {
+  const OffTheFlights off = off_the_flights(inside, fit);
+  // A too-high touch row makes slow bounces "last" 2 x its error / v: far longer than a seen contact.
+  const bool like_the_seen = seen_duration_s && off.most_below < 3 * off.noise &&
+                             t2 - t1 > 0.5 * *seen_duration_s && t2 - t1 < 2 * *seen_duration_s;
+  if (!off.contact_seen() && !like_the_seen) {
     b.contact_note = unresolved + std::to_string(inside.size()) +
                      " frames between the flights' crossings of the touch row, on the flights (no contact seen in "
                      "them); the contact lasted less than contact_gap_s";
@@ -385,7 +406,7 @@ void resolve_contact(BounceMeasurement& b, const BounceFit& fit, const std::vect
 
 BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_seg, const std::vector<Detection>& dets,
                                   size_t lowest_index, const AnalysisOptions& options, std::optional<double> diameter_px,
-                                  bool contacts_seen_elsewhere) {
+                                  std::optional<double> seen_duration_s) {
   const Detection& lowest = dets[lowest_index];
   BounceMeasurement b;
   b.t_impact_s = lowest.t_s;
@@ -434,7 +455,7 @@ BounceMeasurement measure_contact(const Segment& pre_seg, const Segment& post_se
   b.cor = fit->cor;
   b.cor_std = fit->cor_std;
   b.measured = true;
-  resolve_contact(b, *fit, dets, last_before, first_after, options, diameter_px, contacts_seen_elsewhere);
+  resolve_contact(b, *fit, dets, last_before, first_after, options, diameter_px, seen_duration_s);
   if (b.accel_shared) add_flag(b.flags, "few_frames_shared_accel");
   if (fit->misfit_factor > 1.5) add_flag(b.flags, "correlated_residuals_errors_x" + format_sig(fit->misfit_factor, 2));
   if (options.plate_y_px && fit->y_c > *options.plate_y_px + 1) add_flag(b.flags, "contact_below_plate_line");
@@ -631,24 +652,32 @@ TrajectoryAnalysis analyse_trajectory(std::vector<Detection>& dets, const Analys
   for (auto& d : dets)
     if (d.found && (d.flags & kTouchesPlate) && d.phase == Phase::flight) d.flags |= kInContact, d.phase = Phase::contact;
 
-  auto measure = [&](size_t j, bool contacts_seen_elsewhere) {
+  auto measure = [&](size_t j, std::optional<double> seen_duration_s) {
     BounceMeasurement b = measure_contact(result.segments[j], result.segments[j + 1], dets, contacts[j], options,
-                                          result.diameter_px, contacts_seen_elsewhere);
+                                          result.diameter_px, seen_duration_s);
     b.index = static_cast<int>(j + 1);
     b.segment_before = static_cast<int>(j);
     b.segment_after = static_cast<int>(j + 1);
     return b;
   };
-  for (size_t j = 0; j < contacts.size(); ++j) result.bounces.push_back(measure(j, false));
-  const bool contacts_seen = std::any_of(result.bounces.begin(), result.bounces.end(),
-                                         [](const BounceMeasurement& b) { return std::isfinite(b.contact_duration_s); });
-  if (contacts_seen)
-    for (size_t j = 0; j < contacts.size(); ++j)
-      if (result.bounces[j].measured && !std::isfinite(result.bounces[j].contact_duration_s)) result.bounces[j] = measure(j, true);
-  for (const auto& b : result.bounces)
-    if (b.measured && !result.contact_y_px) result.contact_y_px = b.contact_y_px;
+  for (size_t j = 0; j < contacts.size(); ++j) result.bounces.push_back(measure(j, std::nullopt));
   reject_poor_fits(result.bounces);
   reject_impossible_cors(result.bounces);
+  // Contacts seen in their own frames (first pass), among the bounces kept: the others are measured again
+  // knowing the contact lasts.
+  std::vector<double> seen;
+  for (const auto& b : result.bounces)
+    if (b.measured && std::isfinite(b.contact_duration_s)) seen.push_back(b.contact_duration_s);
+  if (!seen.empty()) {
+    const double typical = *median_of(seen);
+    for (size_t j = 0; j < contacts.size(); ++j)
+      if (result.bounces[j].measured && !std::isfinite(result.bounces[j].contact_duration_s))
+        result.bounces[j] = measure(j, typical);
+    reject_poor_fits(result.bounces);
+    reject_impossible_cors(result.bounces);
+  }
+  for (const auto& b : result.bounces)
+    if (b.measured && !result.contact_y_px) result.contact_y_px = b.contact_y_px;
   refine_release(dets, result);
   for (size_t s = 0; s < result.segments.size(); ++s) {
     const auto& fit = result.segments[s].fit;

@@ -698,6 +698,10 @@ TrackResult track_against_plate_line(const FrameSource& whole_source, const Trac
 // deepest such meeting (the bounces differ in depth), and a little more for the fits' scatter.
 std::optional<double> touch_row_below_plate_line(const TrackResult& r, const TrackOptions& options) {
   if (options.detect.plate_y_px || !r.plate_y_px || !r.analysis.diameter_px) return std::nullopt;
+  // The fits' rows are image rows only without a perspective or lens correction (which move positions).
+  const auto k1 = r.settings.find("estimated_distortion_k1");
+  if (r.analysis.perspective.applied || options.lens.active() || (k1 != r.settings.end() && !k1->is_null()))
+    return std::nullopt;
   size_t measured = 0, beyond = 0;
   double deepest = -1e300;
   for (const auto& b : r.analysis.bounces) {
@@ -731,7 +735,14 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
   if (!touch_row) return r;
   TrackOptions below = options;
   below.detect.plate_y_px = *touch_row;
-  TrackResult t = track_against_plate_line(source, below);
+  TrackResult t;
+  try {
+    t = track_against_plate_line(source, below);
+  } catch (const Error& e) {
+    r.warnings.insert(r.warnings.begin(), "tracking again with the plate line at row " + format_sig(*touch_row, 5) +
+                      " failed (" + e.what() + "): kept as found");
+    return r;
+  }
   const std::string seen = "the flights meet with the particle's centre below the plate line found (row " +
                            format_sig(*r.plate_y_px, 5) + ": the far edge of a plate seen from above?)";
   const std::string again = "; tracked again with the plate line at row " + format_sig(*touch_row, 5) + ", where they touch, ";
