@@ -27,6 +27,12 @@ struct BounceFit {
   int points = 0, parameters = 0;
 };
 
+// The joined flights' row at time t: y(t) above, the falling flight before t_c, the rising one after.
+inline double joined_flights_row(double t_c, double y_c, double v_in, double a_in, double v_out, double a_out, double t) {
+  const double tau = t - t_c;
+  return tau < 0 ? y_c + v_in * tau + 0.5 * a_in * tau * tau : y_c - v_out * tau + 0.5 * a_out * tau * tau;
+}
+
 // `fixed_accel` is used with BounceAccel::fixed. Needs parameters + 2 points at least; t_c is sought
 // between the last point before and the first after. Standard errors are scaled to one-sigma coverage
 // for the fit's degrees of freedom (Student's t).

@@ -296,9 +296,7 @@ void take_speeds_at_touch(BounceMeasurement& b, const BounceFit& fit, const Touc
 
 // The fitted flight at time t: the falling one before the contact instant, the rising one after it.
 double flight_row(const BounceFit& fit, double t) {
-  const double tau = t - fit.t_c;
-  return tau < 0 ? fit.y_c + fit.v_in * tau + 0.5 * fit.a_in * tau * tau
-                 : fit.y_c - fit.v_out * tau + 0.5 * fit.a_out * tau * tau;
+  return joined_flights_row(fit.t_c, fit.y_c, fit.v_in, fit.a_in, fit.v_out, fit.a_out, t);
 }
 
 // How far the frames between the crossings are from the flights' extrapolations, px: in a contact the
@@ -513,9 +511,7 @@ void reject_impossible_cors(std::vector<BounceMeasurement>& bounces) {
 }  // namespace
 
 double BounceMeasurement::fitted_y(double t) const {
-  const double tau = t - t_impact_s;
-  return tau < 0 ? contact_y_px + fit_v_in_px_s * tau + 0.5 * accel_px_s2 * tau * tau
-                 : contact_y_px - fit_v_out_px_s * tau + 0.5 * accel_after_px_s2 * tau * tau;
+  return joined_flights_row(t_impact_s, contact_y_px, fit_v_in_px_s, accel_px_s2, fit_v_out_px_s, accel_after_px_s2, t);
 }
 
 namespace {

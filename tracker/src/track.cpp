@@ -756,8 +756,7 @@ TrackResult track(const FrameSource& source, const TrackOptions& options) {
                       "reflection on it, merged with the particle): kept as found");
     return r;
   }
-  t.warnings.insert(t.warnings.begin(), seen + ": tracked again with the plate line at row " +
-                    format_sig(*touch_row, 5) + ", where they touch");
+  t.warnings.insert(t.warnings.begin(), seen + again + "kept: it measured more bounces, and the common ones agree");
   return t;
 }
 
